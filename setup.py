@@ -19,7 +19,8 @@ EXECUTABLES = {
 
 
 def _ament_launchers():
-    """Write lib/ahbm_ros/<exe> shell launchers for pip wheels.
+    """
+    Write lib/ahbm_ros/<exe> shell launchers for pip wheels.
 
     colcon puts console scripts in lib/ahbm_ros through setup.cfg; a pip wheel
     puts them in bin/, so for pip we ship small launchers that run the prefix's
@@ -52,7 +53,8 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
     ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
-    ('share/' + PACKAGE + '/bags', [p for p in glob('bags/**', recursive=True) if os.path.isfile(p)]),
+    ('share/' + PACKAGE + '/bags',
+     [p for p in glob('bags/**', recursive=True) if os.path.isfile(p)]),
 ] + _tree('config', 'share/' + PACKAGE + '/config')
 if any(cmd in sys.argv for cmd in ('bdist_wheel', 'editable_wheel')):
     data_files.append(('lib/' + PACKAGE, _ament_launchers()))
@@ -66,7 +68,7 @@ setup(
     zip_safe=True,
     maintainer='ahbm_ros developers',
     maintainer_email='ahbm-ros@example.org',
-    description='Live active human body model of a car occupant (Östh 2014) as a ROS 2 node graph.',
+    description='Live active human body model of a car occupant (Östh 2014), ROS 2 node graph.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [f'{exe} = {module}:main' for exe, module in EXECUTABLES.items()],

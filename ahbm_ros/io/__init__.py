@@ -1,0 +1,1 @@
+"""Files in and out: timeseries CSV, summaries, validation, plots, reports and bags."""

@@ -1,0 +1,1 @@
+"""Nodes of the ahbm_ros graph: thin rclpy wrappers around ahbm_ros.model."""

@@ -1,0 +1,174 @@
+"""
+Timeseries CSV files and atomic file writing.
+
+A run's timeseries is an ordered ``{column_name: 1-D float64 array}`` mapping, all columns of
+equal length, one row per control period (docs/ARCHITECTURE.md, "Timeseries columns"). On
+disk it is a CSV file: optional ``# meta: <json>`` comment line, then a header row of column
+names (units are part of the names), then one row per sample. Values are written with
+Python's shortest round-trip float ``repr``, so :func:`read_csv` returns bit-identical numbers
+(``nan`` and ``inf`` included).
+
+Every writer goes through :func:`atomic_open`: the data are written to a temporary file in the
+destination folder, flushed to disk and moved over the destination with :func:`os.replace`,
+so a crash or an exception never leaves a half-written file behind and the previous file stays
+intact.
+"""
+import contextlib
+import json
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+META_PREFIX = '# meta: '
+
+
+def _umask_mode():
+    """Return the mode bits an ordinary ``open()`` would give a new file (0o666 & ~umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+@contextlib.contextmanager
+def atomic_open(path, mode='w', encoding='utf-8', newline=None):
+    """
+    Open a temporary file next to ``path`` and move it over ``path`` on success.
+
+    Use as ``with atomic_open(p, 'w') as f: f.write(...)``. If the body raises, the temporary
+    file is removed and ``path`` (if it existed) is left untouched. ``mode`` is ``'w'`` (text)
+    or ``'wb'`` (binary). The parent folder is created if missing.
+    """
+    if mode not in ('w', 'wb'):
+        raise ValueError(f"atomic_open mode must be 'w' or 'wb', not {mode!r}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
+    try:
+        os.chmod(tmp, _umask_mode())
+        if mode == 'wb':
+            f = os.fdopen(fd, 'wb')
+        else:
+            f = os.fdopen(fd, 'w', encoding=encoding, newline=newline)
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path, text):
+    """Write ``text`` (UTF-8) to ``path`` atomically; return ``path`` as a Path."""
+    with atomic_open(path, 'w') as f:
+        f.write(text)
+    return Path(path)
+
+
+def atomic_write_bytes(path, data):
+    """Write ``data`` (bytes) to ``path`` atomically; return ``path`` as a Path."""
+    with atomic_open(path, 'wb') as f:
+        f.write(data)
+    return Path(path)
+
+
+def _json_default(obj):
+    """Convert numpy scalars, arrays and paths for :func:`json.dumps`."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f'{type(obj).__name__} is not JSON serializable')
+
+
+def atomic_write_json(path, obj, indent=2):
+    """Write ``obj`` as JSON to ``path`` atomically (numpy values converted); return the Path."""
+    text = json.dumps(obj, indent=indent, default=_json_default, allow_nan=True)
+    return atomic_write_text(path, text + '\n')
+
+
+def _check_columns(columns):
+    """Validate a column mapping; return (names, 2-D float64 array of shape (rows, cols))."""
+    names = list(columns)
+    if not names:
+        raise ValueError('timeseries has no columns')
+    arrays = []
+    for name in names:
+        if not isinstance(name, str) or not name or any(c in name for c in ',\n\r"#'):
+            raise ValueError(f'bad column name {name!r}')
+        a = np.asarray(columns[name], dtype=np.float64)
+        if a.ndim != 1:
+            raise ValueError(f'column {name!r} is not 1-D (shape {a.shape})')
+        arrays.append(a)
+    lengths = {a.shape[0] for a in arrays}
+    if len(lengths) != 1:
+        raise ValueError(f'columns differ in length: {sorted(lengths)}')
+    if len(set(names)) != len(names):
+        raise ValueError('duplicate column names')
+    return names, np.column_stack(arrays)
+
+
+def write_csv(path, columns, meta=None):
+    """
+    Write a timeseries ``{name: 1-D array}`` to a CSV file atomically; return the Path.
+
+    ``meta`` (JSON-serializable, e.g. ``{'pulse_onset_s': ..., 'scenario': {...}}``) is stored
+    as a single leading ``# meta: {...}`` comment line; read it back with :func:`read_meta`.
+    Values use the shortest round-trip ``repr`` of each float64, so reading is exact.
+    """
+    names, data = _check_columns(columns)
+    lines = []
+    if meta is not None:
+        lines.append(META_PREFIX + json.dumps(meta, default=_json_default, allow_nan=True))
+    lines.append(','.join(names))
+    rep = float.__repr__
+    lines.extend(','.join(map(rep, row)) for row in data.tolist())
+    with atomic_open(path, 'w', newline='\n') as f:
+        f.write('\n'.join(lines))
+        f.write('\n')
+    return Path(path)
+
+
+def _read_head(f):
+    """Read the meta and header lines of an open CSV; return (meta or None, names, n_lines)."""
+    meta = None
+    n = 0
+    for line in f:
+        n += 1
+        line = line.rstrip('\r\n')
+        if line.startswith(META_PREFIX):
+            meta = json.loads(line[len(META_PREFIX):])
+        elif line.startswith('#') or not line.strip():
+            continue
+        else:
+            return meta, line.split(','), n
+    raise ValueError('CSV file has no header row')
+
+
+def read_meta(path):
+    """Return the metadata dict stored by :func:`write_csv` in ``path`` (None if absent)."""
+    with open(path, encoding='utf-8') as f:
+        meta, _names, _n = _read_head(f)
+    return meta
+
+
+def read_csv(path):
+    """Read a timeseries CSV written by :func:`write_csv`; return ``{name: float64 array}``."""
+    with open(path, encoding='utf-8') as f:
+        _meta, names, n_head = _read_head(f)
+        with warnings.catch_warnings():  # a header-only file is a valid empty timeseries
+            warnings.filterwarnings('ignore', message='loadtxt: input contained no data')
+            data = np.loadtxt(f, delimiter=',', dtype=np.float64, ndmin=2, comments='#')
+    if data.size == 0:
+        data = np.zeros((0, len(names)))
+    if data.shape[1] != len(names):
+        raise ValueError(f'{path}: {data.shape[1]} values per row but {len(names)} names '
+                         f'(header on line {n_head})')
+    return {name: np.ascontiguousarray(data[:, i]) for i, name in enumerate(names)}

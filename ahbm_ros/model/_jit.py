@@ -1,0 +1,22 @@
+"""
+Numba decorators shared by every kernel of ahbm_ros.model.
+
+``njit`` is ``numba.njit(cache=True, nogil=True)``: compiled kernels are cached
+on disk (first import compiles, later imports load) and release the GIL, so a
+ROS executor thread running the control chain does not block the others.
+Keyword arguments given at the use site are merged in, e.g.
+``@njit(error_model='numpy')`` where a division by zero should yield inf/nan
+instead of raising.
+
+``vectorize`` builds cached numba ufuncs for the element-wise curve functions,
+which then work on scalars and arrays alike (with broadcasting) and can be
+called from inside ``njit`` kernels.
+"""
+import functools
+
+import numba
+
+njit = functools.partial(numba.njit, cache=True, nogil=True)
+vectorize = functools.partial(numba.vectorize, cache=True, nopython=True)
+
+__all__ = ['njit', 'vectorize']

@@ -1,0 +1,98 @@
+"""
+PID postural controllers (Östh 2014, Eq. A10-A12).
+
+u = k_p e + k_i ie + k_d de, with a trapezoidal integral and a low-pass
+filtered backward-difference derivative (time constant T_f). The state of
+the seven loops is a (3, 7) array: row 0 the previous error e_{n-1}, row 1
+the integral ie, row 2 the filtered derivative de; it starts at zero.
+"""
+import math
+
+import numpy as np
+
+from ahbm_ros.errors import AhbmError
+from ahbm_ros.model._jit import njit
+
+STATE_PREV_ERROR = 0
+STATE_INTEGRAL = 1
+STATE_DERIVATIVE = 2
+
+
+@njit
+def pid_step(state, e, dt, kp, ki, kd, t_f, out):
+    """
+    Advance the PID state (3, n) by one step of error e (n,), writing u to out.
+
+    Östh 2014, Eq. A10-A12:
+    ie_n = ie_{n-1} + (e_n + e_{n-1})/2 dt;
+    de_n = de_{n-1} T_f/(dt + T_f) + dt/(dt + T_f) (e_n - e_{n-1})/dt;
+    u_n = kp e_n + ki ie_n + kd de_n; then e_n becomes the previous error.
+    """
+    for i in range(e.shape[0]):
+        e_prev = state[0, i]
+        ie = state[1, i] + (e[i] + e_prev) / 2.0 * dt
+        de = (state[2, i] * t_f[i] / (dt + t_f[i])
+              + dt / (dt + t_f[i]) * (e[i] - e_prev) / dt)
+        state[1, i] = ie
+        state[2, i] = de
+        state[0, i] = e[i]
+        out[i] = kp[i] * e[i] + ki[i] * ie + kd[i] * de
+    return out
+
+
+def _gain_array(name, value, n):
+    """Validate a gain vector: shape (n,), finite, >= 0; return a float64 copy."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise AhbmError(f'PID gain {name}: not numeric: {value!r}') from exc
+    if arr.shape != (n,):
+        raise AhbmError(f'PID gain {name}: expected shape ({n},), got {arr.shape}')
+    if not np.all(np.isfinite(arr)):
+        raise AhbmError(f'PID gain {name}: must be finite, got {arr.tolist()}')
+    if np.any(arr < 0.0):
+        raise AhbmError(f'PID gain {name}: must be >= 0, got {arr.tolist()}')
+    return arr
+
+
+class PID:
+    """The seven PID loops of Table A1 (Östh 2014, Eq. A10-A12) at a fixed dt."""
+
+    def __init__(self, params, dt):
+        """Create the loops from a ControlParams (gains, T_f) and the period dt in s."""
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise AhbmError(f'PID: dt must be finite and > 0, got {dt!r}')
+        self.dt = dt
+        n = params.kp.shape[0]
+        self.kp = _gain_array('kp', params.kp, n)
+        self.ki = _gain_array('ki', params.ki, n)
+        self.kd = _gain_array('kd', params.kd, n)
+        self.t_f = np.array(params.t_f, dtype=np.float64)
+        self.state = np.zeros((3, n))
+        self._out = np.zeros(n)
+
+    def reset(self):
+        """Zero the previous error, the integral and the filtered derivative."""
+        self.state[:] = 0.0
+
+    def step(self, e):
+        """Advance by one period with error e (n,) and return the command u (n,)."""
+        e = np.asarray(e, dtype=np.float64)
+        if e.shape != self._out.shape:
+            raise AhbmError(f'PID.step: expected error shape {self._out.shape}, got {e.shape}')
+        pid_step(self.state, e, self.dt, self.kp, self.ki, self.kd, self.t_f, self._out)
+        return self._out.copy()
+
+    def set_gains(self, kp=None, ki=None, kd=None):
+        """
+        Replace some gains (each (n,), finite, >= 0); the state is kept.
+
+        All given gains are validated before any is applied, so a rejected
+        call leaves the controller unchanged.
+        """
+        n = self._out.shape[0]
+        new = {name: _gain_array(name, value, n)
+               for name, value in (('kp', kp), ('ki', ki), ('kd', kd)) if value is not None}
+        for name, arr in new.items():
+            setattr(self, name, arr)

@@ -1,0 +1,243 @@
+"""
+Scenarios: schema, validation, ``--set`` overrides and the vehicle pulse (MODEL.md 8).
+
+A scenario is a YAML mapping of the keys in :data:`SCHEMA` (dotted paths), plus
+two free-form override sections checked against their own files:
+``plant.<path>`` overrides config/plant.yaml and ``controllers.<type>.<field>``
+overrides Table A1 (config/ahbm_control.yaml).  Every error names the file,
+the key and the bad value, and unknown keys list the valid ones.
+"""
+import copy
+import difflib
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ahbm_ros.errors import ConfigError
+from ahbm_ros.model.params import CONTROLLERS, config_dir
+
+# key: (type, default, lo, hi, help). Ranges are inclusive; None = unbounded.
+SCHEMA = {
+    'name': (str, 'unnamed', None, None, 'scenario name (used in outputs)'),
+    'description': (str, '', None, None, 'free text'),
+    'occupant.position': (str, 'driver', ('driver', 'passenger'), None, 'seat position'),
+    'pulse.plateau_mps2': (float, 11.0, 0.0, 30.0, 'deceleration plateau, m/s^2 (positive)'),
+    'pulse.onset_s': (float, 0.5, 0.0, 10.0, 'deceleration onset, s after t = 0'),
+    'pulse.ramp_s': (float, 0.3, 0.01, 2.0, 'jerk-limited rise time to the plateau, s'),
+    'pulse.duration_s': (float, 1.6, 0.0, 20.0, 'pulse length from onset to end of release, s'),
+    'pulse.release_s': (float, 0.3, 0.01, 2.0, 'jerk-limited release time, s'),
+    'belt.pretension.force_n': (float, 0.0, 0.0, 1000.0, 'pre-tension command, N (0 = none)'),
+    'belt.pretension.trigger_s': (float, -0.2, -2.0, 2.0,
+                                  'pre-tension trigger relative to onset, s (negative = before)'),
+    'belt.pretension.rise_s': (float, 0.1, 0.005, 1.0, 'pre-tensioner force rise time, s'),
+    'control.anticipatory': (bool, False, None, None,
+                             'anticipatory postural reference (driver braking, Paper VI)'),
+    'control.co_contraction': (float, 0.04, 0.0, 1.0,
+                               'open-loop co-contraction of all feedback groups (0-1)'),
+    'control.gain_scale': (float, 1.0, 0.0, 10.0, 'factor on every Table A1 PID gain'),
+    'control.period_s': (float, 0.001, 1e-4, 0.01, 'control period, s (divides every T_de)'),
+    'sim.end_s': (float, 2.5, 0.01, 60.0, 'event duration after t = 0, s'),
+    'sim.settle_s': (float, 1.5, 0.0, 10.0, 'settling time before t = 0, s'),
+    'sim.substeps': (int, 4, 1, 100, 'plant sub-steps per control period'),
+}
+for _c in CONTROLLERS:
+    SCHEMA[f'control.anticipation_rad_per_mps2.{_c}'] = (
+        float, 0.0, -0.1, 0.1, f'anticipatory reference of {_c} per m/s^2 of deceleration')
+OVERRIDE_SECTIONS = ('plant', 'controllers')
+G_MPS2 = 9.81
+
+
+def _flatten(doc, prefix=''):
+    out = {}
+    for key, value in doc.items():
+        path = f'{prefix}{key}'
+        if isinstance(value, dict) and path not in SCHEMA:
+            out.update(_flatten(value, path + '.'))
+        else:
+            out[path] = value
+    return out
+
+
+def _unknown(source, key):
+    near = difflib.get_close_matches(key, SCHEMA, n=3)
+    hint = f' (did you mean {", ".join(near)}?)' if near else ''
+    valid = ', '.join(sorted(SCHEMA))
+    raise ConfigError(f'{source}: {key}: unknown key{hint}; valid keys: {valid}, '
+                      'plant.<path in config/plant.yaml>, controllers.<type>.<field>')
+
+
+def coerce(source, key, value):
+    """Check one schema value's type and range; return it converted."""
+    kind, _default, lo, hi, _help = SCHEMA[key]
+    if kind is bool:
+        if isinstance(value, str) and value.lower() in ('true', 'false'):
+            return value.lower() == 'true'
+        if not isinstance(value, bool):
+            raise ConfigError(f'{source}: {key}: must be true or false, got {value!r}')
+        return value
+    if kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f'{source}: {key}: must be a string, got {value!r}')
+        if isinstance(lo, tuple) and value not in lo:
+            raise ConfigError(f'{source}: {key}: must be one of {", ".join(lo)}, got {value!r}')
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{source}: {key}: must be a number, got {value!r}')
+    if kind is int and (isinstance(value, float) and not value.is_integer()):
+        raise ConfigError(f'{source}: {key}: must be an integer, got {value!r}')
+    value = kind(value)
+    if not math.isfinite(value):
+        raise ConfigError(f'{source}: {key}: must be finite, got {value!r}')
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ConfigError(f'{source}: {key}: must be in [{lo}, {hi}], got {value!r}')
+    return value
+
+
+def parse_set(text):
+    """Parse one ``--set key=value`` into (key, typed value) using YAML scalars."""
+    if '=' not in text:
+        raise ConfigError(f'--set {text}: expected key=value')
+    key, raw = text.split('=', 1)
+    key = key.strip()
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        value = raw
+    if value is None:
+        raise ConfigError(f'--set {key}: empty value')
+    return key, value
+
+
+def _check_override(source, key, value, base):
+    """Validate an override path against the config file it overrides."""
+    node = base
+    parts = key.split('.')[1:]
+    for i, part in enumerate(parts):
+        if not isinstance(node, dict) or part not in node:
+            valid = ', '.join(sorted(node)) if isinstance(node, dict) else '(a leaf)'
+            raise ConfigError(f'{source}: {key}: unknown key {part!r}; valid here: {valid}')
+        node = node[part]
+    if isinstance(node, (list, dict)) != isinstance(value, (list, dict)):
+        raise ConfigError(f'{source}: {key}: must be a {type(node).__name__}, got {value!r}')
+    if isinstance(node, (int, float)) and not isinstance(node, bool):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not math.isfinite(value):
+            raise ConfigError(f'{source}: {key}: must be a finite number, got {value!r}')
+
+
+def resolve(doc, sets=(), source='scenario', bases=None):
+    """Merge defaults, the scenario mapping and ``--set`` pairs; return a validated flat dict."""
+    if not isinstance(doc, dict):
+        raise ConfigError(f'{source}: must be a mapping of scenario keys, got '
+                          f'{type(doc).__name__}')
+    bases = bases or load_bases()
+    flat = {k: v[1] for k, v in SCHEMA.items()}
+    items = [(source, k, v) for k, v in _flatten(doc).items()]
+    items += [('--set', k, v) for k, v in sets]
+    for src, key, value in items:
+        section = key.split('.')[0]
+        if section in OVERRIDE_SECTIONS:
+            _check_override(src, key, value, bases[section])
+            flat[key] = value
+        elif key in SCHEMA:
+            flat[key] = coerce(src, key, value)
+        else:
+            _unknown(src, key)
+    period = flat['control.period_s']
+    if flat['pulse.duration_s'] and flat['pulse.duration_s'] < flat['pulse.ramp_s'] + \
+            flat['pulse.release_s']:
+        raise ConfigError(f'{source}: pulse.duration_s: must be >= ramp_s + release_s, got '
+                          f'{flat["pulse.duration_s"]!r}')
+    if abs(round(flat['sim.end_s'] / period) * period - flat['sim.end_s']) > 1e-9:
+        raise ConfigError(f'{source}: sim.end_s: must be a whole number of control periods '
+                          f'({period} s), got {flat["sim.end_s"]!r}')
+    return flat
+
+
+def load_bases():
+    """Load the files the override sections apply to: {'plant': ..., 'controllers': ...}."""
+    from ahbm_ros.model.params import CONTROL_FILE
+    with open(config_dir() / 'plant.yaml', encoding='utf-8') as f:
+        plant = yaml.safe_load(f)
+    with open(config_dir() / CONTROL_FILE, encoding='utf-8') as f:
+        control = yaml.safe_load(f)
+    return {'plant': plant, 'controllers': control['controllers']}
+
+
+def find_scenario(name_or_path):
+    """Path of a scenario: a YAML path, or a name under config/scenarios/."""
+    p = Path(name_or_path)
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        if not p.is_file():
+            raise ConfigError(f'{p}: scenario file not found')
+        return p
+    p = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
+    if not p.is_file():
+        names = ', '.join(list_scenarios())
+        raise ConfigError(f'scenario {name_or_path!r}: not found; available: {names}')
+    return p
+
+
+def list_scenarios():
+    """Names of the scenarios shipped in config/scenarios/."""
+    return sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))
+
+
+def load_scenario(name_or_path, sets=()):
+    """Load, merge ``--set`` pairs and validate a scenario; return the flat dict."""
+    path = find_scenario(name_or_path)
+    try:
+        text = path.read_text(encoding='utf-8')
+        doc = yaml.safe_load(text)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not a UTF-8 text file ({exc.reason})') from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: YAML syntax error: {exc}') from exc
+    if doc is None:
+        raise ConfigError(f'{path}: empty scenario file')
+    flat = resolve(doc, sets, source=str(path))
+    if flat['name'] == 'unnamed':
+        flat['name'] = path.stem
+    return flat
+
+
+def apply_overrides(base, flat, section):
+    """Return a deep copy of ``base`` with the scenario's ``section.*`` overrides applied."""
+    out = copy.deepcopy(base)
+    for key, value in flat.items():
+        parts = key.split('.')
+        if parts[0] != section:
+            continue
+        node = out
+        for part in parts[1:-1]:
+            node = node[part]
+        node[parts[-1]] = value
+    return out
+
+
+def _smoothstep(x):
+    """Jerk-limited 0->1 transition (cosine ramp) for x in [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * x)
+
+
+def deceleration_mps2(flat, t_s):
+    """Vehicle deceleration magnitude of the scenario's named pulse at event times t_s."""
+    t = np.asarray(t_s, float) - flat['pulse.onset_s']
+    dur = flat['pulse.duration_s']
+    up = _smoothstep(t / flat['pulse.ramp_s'])
+    down = 1.0 - _smoothstep((t - (dur - flat['pulse.release_s'])) / flat['pulse.release_s'])
+    return flat['pulse.plateau_mps2'] * np.where(t < 0, 0.0, up * down) if dur else 0.0 * t
+
+
+def pretension_n(flat, t_s):
+    """Pre-tension force command (N) at event times t_s: rise from the trigger, then hold."""
+    t = np.asarray(t_s, float) - (flat['pulse.onset_s'] + flat['belt.pretension.trigger_s'])
+    return flat['belt.pretension.force_n'] * _smoothstep(t / flat['belt.pretension.rise_s'])
+
+
+def vehicle_inputs(flat, t_s):
+    """(vehicle accel x in m/s^2, REP-103 so braking < 0; pre-tension N) at times t_s."""
+    return -deceleration_mps2(flat, t_s), pretension_n(flat, t_s)
