@@ -18,7 +18,7 @@ from ahbm_ros.model.controller import PostureController, control_step
 from ahbm_ros.model.delay import delay_steps, neural_delay_step
 from ahbm_ros.model.occupant import COORDS, LANDMARKS, build_occupant
 from ahbm_ros.model.plant import observe, plant_step
-from ahbm_ros.model.scenario import apply_overrides, load_bases, vehicle_inputs
+from ahbm_ros.model.scenario import VehicleSeries, apply_overrides, load_bases
 
 N_C = len(P.CONTROLLERS)
 N_G = len(P.GROUPS)
@@ -202,15 +202,20 @@ class RunResult:
     error: str = ''
 
 
-def run(flat, inputs=None, progress=None, fixed_base=False):
-    """Run a resolved scenario end to end; ``inputs`` = (accel, pretension) per step or None."""
+def run(flat, vehicle=None, progress=None, fixed_base=False):
+    """
+    Run a resolved scenario end to end.
+
+    ``vehicle`` is a VehicleSeries (recorded data) or None for the scenario's
+    pulse; ``progress(done, total)`` is called about 50 times on long runs.
+    """
     start = time.perf_counter()
     setup = build(flat, fixed_base=fixed_base)
     history, angle_ref, lm0, k0 = settle(setup)
     period = flat['control.period_s']
     n = int(round(flat['sim.end_s'] / period)) + 1
-    t = np.arange(n) * period
-    accel, pt = vehicle_inputs(flat, t) if inputs is None else inputs
+    vehicle = vehicle or VehicleSeries.from_scenario(flat, n)
+    accel, pt = vehicle.on_grid(period, n)
     accel = np.ascontiguousarray(accel, float)
     pt = np.ascontiguousarray(pt, float)
     out = np.full((n, len(setup.columns)), np.nan)

@@ -241,3 +241,52 @@ def pretension_n(flat, t_s):
 def vehicle_inputs(flat, t_s):
     """(vehicle accel x in m/s^2, REP-103 so braking < 0; pre-tension N) at times t_s."""
     return -deceleration_mps2(flat, t_s), pretension_n(flat, t_s)
+
+
+class VehicleSeries:
+    """
+    Vehicle inputs on event time: longitudinal acceleration and pre-tension command.
+
+    Built from a scenario's named pulse or from recorded data (io/bags.py);
+    ``at(t)`` interpolates linearly between samples and never extrapolates:
+    outside the data it raises, so a missing input is never a silent zero.
+    """
+
+    def __init__(self, t_s, accel_x_mps2, pretension_n, source='pulse'):
+        """Store samples (increasing t_s, finite values); ``source`` names their origin."""
+        self.t_s = np.ascontiguousarray(t_s, float)
+        self.accel_x_mps2 = np.ascontiguousarray(accel_x_mps2, float)
+        self.pretension_n = np.ascontiguousarray(pretension_n, float)
+        self.source = source
+        if not (self.t_s.shape == self.accel_x_mps2.shape == self.pretension_n.shape):
+            raise ConfigError(f'{source}: time, acceleration and pre-tension lengths differ')
+        if self.t_s.size < 2 or np.any(np.diff(self.t_s) <= 0):
+            raise ConfigError(f'{source}: time must increase strictly (at least 2 samples)')
+        for name, arr in (('accel_x_mps2', self.accel_x_mps2),
+                          ('pretension_n', self.pretension_n)):
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                raise ConfigError(f'{source}: {name}: non-finite value at t = '
+                                  f'{self.t_s[bad[0]]:.6f} s')
+
+    @classmethod
+    def from_scenario(cls, flat, n_steps=None):
+        """Sample the scenario's pulse and pre-tension on the control grid."""
+        period = flat['control.period_s']
+        n = n_steps or int(round(flat['sim.end_s'] / period)) + 1
+        t = np.arange(n) * period
+        accel, pt = vehicle_inputs(flat, t)
+        return cls(t, accel, pt, source=f'scenario {flat["name"]}')
+
+    def at(self, t_s):
+        """(accel, pretension) at event times t_s by linear interpolation, no extrapolation."""
+        t = np.asarray(t_s, float)
+        if np.any(t < self.t_s[0] - 1e-9) or np.any(t > self.t_s[-1] + 1e-9):
+            raise ConfigError(f'{self.source}: no vehicle data at t = {float(np.max(t)):.4f} s '
+                              f'(data covers {self.t_s[0]:.4f} to {self.t_s[-1]:.4f} s)')
+        return (np.interp(t, self.t_s, self.accel_x_mps2),
+                np.interp(t, self.t_s, self.pretension_n))
+
+    def on_grid(self, period_s, n_steps):
+        """Resample on the control grid 0, period, ..., (n-1)·period: (accel, pretension)."""
+        return self.at(np.arange(n_steps) * period_s)
