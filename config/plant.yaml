@@ -47,10 +47,10 @@ posture:                                    # initial absolute angles (pitch), r
 # initial posture: tau = -k_lin d - k_cubic d^3 - c qd - k_stop (d - rom)^2 beyond the stops.
 joints:
   lumbar:     {k_lin: 60.0, k_cubic: 400.0, damping: 4.0, rom: [-0.30, 0.50], k_stop: 2000.0}
-  lower_neck: {k_lin: 8.0,  k_cubic: 60.0,  damping: 0.4, rom: [-0.50, 0.60], k_stop: 400.0}
-  upper_neck: {k_lin: 4.0,  k_cubic: 40.0,  damping: 0.2, rom: [-0.35, 0.35], k_stop: 300.0}
-  shoulder:   {k_lin: 3.0,  k_cubic: 5.0,   damping: 0.3, rom: [-1.50, 1.50], k_stop: 200.0}
-  elbow:      {k_lin: 2.0,  k_cubic: 5.0,   damping: 0.2, rom: [-1.20, 1.20], k_stop: 200.0}
+  lower_neck: {k_lin: 20.0, k_cubic: 60.0,  damping: 1.0, rom: [-0.50, 0.60], k_stop: 400.0}
+  upper_neck: {k_lin: 10.0, k_cubic: 40.0,  damping: 0.5, rom: [-0.35, 0.35], k_stop: 300.0}
+  shoulder:   {k_lin: 3.0,  k_cubic: 5.0,   damping: 3.0, rom: [-1.50, 1.50], k_stop: 200.0}
+  elbow:      {k_lin: 2.0,  k_cubic: 5.0,   damping: 2.0, rom: [-1.20, 1.20], k_stop: 200.0}
 
 # Lumped Hill muscle groups (MODEL.md 5): strength from Table A2 (config/ahbm_control.yaml),
 # shape from the Table A3 rows of the function code (PCSA-weighted), moment arm and fibre
@@ -75,8 +75,8 @@ seat:
          initial_gap_m: 0.0, k_n: 15000.0, c_n: 300.0, k_t: 20000.0, c_t: 200.0, mu: 0.30}
 
 hands:
-  driver_wheel_grip: {k: 8000.0, c: 60.0}          # hand to rim, each hand [ours]
-  passenger_thigh:   {k_n: 5000.0, c_n: 40.0, k_t: 3000.0, c_t: 30.0, mu: 0.6}
+  driver_wheel_grip: {k: 1200.0, c: 40.0}           # hand to rim, each hand [ours]
+  passenger_thigh:   {k_n: 5000.0, c_n: 40.0, k_t: 3000.0, c_t: 30.0, mu: 0.2}
 
 knee_support: {k: 4000.0, c: 200.0}                 # lower legs and feet on the floor [ours]
 
@@ -84,7 +84,7 @@ belt:
   d_ring: [-0.330, 0.720]
   buckle: [0.000, -0.020]
   outboard_anchor: [-0.050, -0.170]
-  stiffness_n: 30000.0          # effective EA incl. chest soft tissue, N per unit strain [ours]
+  stiffness_n: 2000.0           # effective EA incl. chest soft tissue, N per unit strain [ours]
   damping_ns_per_m: 300.0
   comfort_n: 4.0                # retractor rewind-spring tension
   lock_accel_mps2: 4.41         # vehicle-sensitive lock, 0.45 g (MODEL.md 6)

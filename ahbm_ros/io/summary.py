@@ -8,8 +8,10 @@ row of ``t_s``) except ``muscle_onset_s``, which is relative to the deceleration
 Keys (the validation brief's "How a run reports"; targets in config/validation_targets.yaml):
 
 ``head_forward_peak_mm``, ``t1_forward_peak_mm``, ``sternum_forward_peak_mm``
-    max of ``head_cg_dx_m`` / ``t1_dx_m`` / ``sternum_dx_m`` x 1000 (forward displacement
-    relative to the vehicle from the position at t = 0, mm).
+    max of ``head_cg_dx_m`` / ``t1_dx_m`` / ``sternum_dx_m`` x 1000 minus their value at the
+    deceleration onset: forward displacement relative to the vehicle from the position at
+    deceleration onset, mm (VALIDATION.md). With a pre-tensioner fired before onset the
+    occupant is already pulled back then, and the excursion counts from there.
 ``head_flexion_peak_deg``
     max of ``angle_head_rad`` in degrees.
 ``belt_force_peak_n``
@@ -37,13 +39,13 @@ import numpy as np
 
 ONSET_THRESHOLD = 0.01
 
-# Summary key -> (source column, scale from column units to key units).
+# Summary key -> (source column, scale from column units to key units, from onset).
 PEAK_KEYS = {
-    'head_forward_peak_mm': ('head_cg_dx_m', 1000.0),
-    't1_forward_peak_mm': ('t1_dx_m', 1000.0),
-    'sternum_forward_peak_mm': ('sternum_dx_m', 1000.0),
-    'head_flexion_peak_deg': ('angle_head_rad', 180.0 / math.pi),
-    'belt_force_peak_n': ('belt_shoulder_force_n', 1.0),
+    'head_forward_peak_mm': ('head_cg_dx_m', 1000.0, True),
+    't1_forward_peak_mm': ('t1_dx_m', 1000.0, True),
+    'sternum_forward_peak_mm': ('sternum_dx_m', 1000.0, True),
+    'head_flexion_peak_deg': ('angle_head_rad', 180.0 / math.pi, False),
+    'belt_force_peak_n': ('belt_shoulder_force_n', 1.0, False),
 }
 
 try:  # one source of truth for the group names once the model package provides it
@@ -120,9 +122,13 @@ def summarize(columns, pulse_onset_s):
     i0 = _index_of_event_zero(t) if t.size else 0
     te = t[i0:]
     out = {}
-    for key, (col, scale) in PEAK_KEYS.items():
+    i_onset = min(int(np.searchsorted(t, pulse_onset_s - 1e-12)), max(t.size - 1, 0))
+    for key, (col, scale, from_onset) in PEAK_KEYS.items():
         if col in columns:
-            value, at = _peak(te, np.asarray(columns[col], dtype=np.float64)[i0:] * scale)
+            values = np.asarray(columns[col], dtype=np.float64) * scale
+            if from_onset and values.size:
+                values = values - values[i_onset]
+            value, at = _peak(te, values[i0:])
         else:
             value, at = None, None
         out[key] = value

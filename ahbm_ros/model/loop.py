@@ -133,8 +133,8 @@ def build(flat, fixed_base=False):
     bases = load_bases()
     plant_cfg = apply_overrides(bases['plant'], flat, 'plant')
     plant_cfg['integration']['substeps'] = flat['sim.substeps']
-    control = P.load_control_params(overrides=apply_overrides(
-        {'controllers': bases['controllers']}, flat, 'controllers')['controllers'])
+    control = P.load_control_params(
+        overrides=apply_overrides(bases['controllers'], flat, 'controllers'))
     occ, state, _info = build_occupant(plant_cfg, control, P.load_muscle_table(),
                                        P.load_hill_common(), flat['occupant.position'],
                                        fixed_base=fixed_base)
@@ -152,18 +152,20 @@ def build(flat, fixed_base=False):
                  column_names(occ))
 
 
-def _step_block(setup, history, k0, n, accel, pt, angle_ref, landmarks0, out=None):
+def _step_block(setup, history, k0, n, accel, pt, angle_ref, landmarks0, out=None,
+                passive=False):
     c = setup.controller
     rec = out is not None
     buf = out if rec else np.zeros((1, 1))
+    kp, ki, kd = (np.zeros_like(c.kp),) * 3 if passive else (c.kp, c.ki, c.kd)
     return run_steps(setup.occ, setup.state, k0, n, setup.flat['control.period_s'], accel, pt,
                      setup.co_contraction, history, setup.steps, c.state, c.anticipation,
-                     c.anticipatory, c.kp, c.ki, c.kd, c.t_f, angle_ref, landmarks0,
+                     c.anticipatory, kp, ki, kd, c.t_f, angle_ref, landmarks0,
                      setup.contact_kind, setup.grip_kind, buf, rec)
 
 
 def current_angles(setup, angle_ref):
-    """(landmarks (3, 2), angles (7,)) of the current plant state against ``angle_ref``."""
+    """Return (landmarks (3, 2), angles (7,)) of the plant state against ``angle_ref``."""
     lm = np.empty((3, 2))
     ang = np.empty(N_C)
     observe(setup.occ, setup.state, angle_ref, lm, ang, np.empty(N_C))
@@ -171,22 +173,33 @@ def current_angles(setup, angle_ref):
 
 
 def settle(setup):
-    """Settle under gravity in the seat; return (history, angle_ref, landmarks0) at t = 0."""
+    """
+    Settle under gravity in the seat; return (history, angle_ref, landmarks0, k0) at t = 0.
+
+    MODEL.md 6: the first half sinks the body into the seat and belt with
+    passive joints and co-contraction only (feedback off, so no integral
+    winds up against the transient); the second half holds that posture with
+    the controllers on; then the references are re-zeroed (y = 0 at t = 0),
+    carrying the delay buffer and the PID error memory along.
+    """
     period = setup.flat['control.period_s']
     n = int(round(setup.flat['sim.settle_s'] / period))
     history = np.zeros((int(setup.steps.max()) + 1, N_C))
-    _, raw = current_angles(setup, np.full(N_C, np.nan))
-    angle_ref = raw.copy()
+    _, angle_ref = current_angles(setup, np.full(N_C, np.nan))
     zeros = np.zeros(max(n, 1))
     k = 0
-    for part in (2 * n // 3, n - 2 * n // 3):
-        _step_block(setup, history, k, part, zeros, zeros, angle_ref, np.zeros((3, 2)))
+    for part, passive in ((n // 2, True), (n - n // 2, False)):
+        _step_block(setup, history, k, part, zeros, zeros, angle_ref, np.zeros((3, 2)),
+                    passive=passive)
         k += part
         _, rel = current_angles(setup, angle_ref)
         # Re-zero: y -= rel everywhere (buffer, PID error memory) so the loop is continuous.
         angle_ref = angle_ref + rel
         history -= rel
         setup.controller.rezero(rel)
+        if passive:  # the feedback starts now: no memory of the passive transient
+            setup.controller.state[:] = 0.0
+            history[:] = 0.0
     lm0, _ = current_angles(setup, angle_ref)
     return history, angle_ref, lm0, k
 

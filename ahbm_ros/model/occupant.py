@@ -110,9 +110,10 @@ def build_occupant(cfg, control, muscle_rows, hill_common, position, fixed_base=
     q0 = np.array([0.0, 0.0, 0.0, phi_t, phi_n - phi_t, phi_h - phi_n, phi_ua - phi_t,
                    phi_fa - phi_ua, phi_ua - phi_t, phi_fa - phi_ua])
     pos = _positions(tree, q0)
-    joints = _joints(cfg['joints'], q0)
     muscles = _muscles(cfg['muscle_groups'], control, muscle_rows, hill_common)
     contacts, grips = _restraints(cfg, position, tree, q0, pos, knee, grip)
+    supported = set(contacts.body) | set(grips.body) | {0, 1}  # belt acts on pelvis, torso
+    joints = _joints(cfg['joints'], q0, _gravity_preload(tree, pos, supported))
     belt_cfg = cfg['belt']
     belt = Belt(np.array([-1, 1, 1, -1, 0, -1], np.int64),
                 np.array([belt_cfg['d_ring'], geo['clavicle_in_torso'], geo['sternum_in_torso'],
@@ -162,7 +163,30 @@ def _belt_length(belt, pos):
     return float(sum(np.hypot(*(pts[i + 1] - pts[i])) for i in range(len(pts) - 1)))
 
 
-def _joints(jcfg, q0):
+def _gravity_preload(tree, pos, supported):
+    """
+    Passive preload holding each free subtree against gravity at the initial posture.
+
+    For a joint whose distal bodies touch nothing (the neck joints), the tissue
+    holding the head in its resting posture is a preload equal and opposite to
+    the gravity moment of the subtree; joints of supported subtrees get none.
+    """
+    n = tree.parent.size
+    phi, origin = pos
+    preload = np.zeros(n)
+    g = 9.81
+    for b in range(1, n):
+        subtree = [d for d in range(n) if tree.ancestor[d, b]]
+        if supported.intersection(subtree):
+            continue
+        for d in subtree:
+            com = origin[d] + np.array(rotate(phi[d], *tree.com_local[d]))
+            # Torque of the weight (0, -m g) about the joint: -(x - x_j)(-m g).
+            preload[b] -= (com[0] - origin[b, 0]) * tree.mass_kg[d] * g
+    return preload
+
+
+def _joints(jcfg, q0, preload):
     """Passive joint arrays indexed by body (JOINTS maps body 1..7 to a config entry)."""
     rows = [None] + [jcfg[j.replace('_left', '').replace('_right', '')] for j in JOINTS]
     n = len(rows)
@@ -173,7 +197,7 @@ def _joints(jcfg, q0):
         col['rom_lo'][b], col['rom_hi'][b] = rows[b]['rom']
     neutral = np.concatenate([[0.0], q0[3:]])
     return Joints(neutral, col['k_lin'], col['k_cubic'], col['damping'], col['rom_lo'],
-                  col['rom_hi'], col['k_stop'])
+                  col['rom_hi'], col['k_stop'], preload)
 
 
 def _muscles(mcfg, control, rows, hill_common):

@@ -24,7 +24,7 @@ from ahbm_ros.model.restraints import (belt_forces, belt_geometry, contact_force
 GRAVITY_MPS2 = 9.81
 
 Joints = namedtuple('Joints', ['neutral', 'k_lin', 'k_cubic', 'damping', 'rom_lo', 'rom_hi',
-                               'k_stop'])  # (n_bodies,), entry 0 (base) unused
+                               'k_stop', 'preload'])  # (n_bodies,), entry 0 (base) unused
 Muscles = namedtuple('Muscles', [
     'coord', 'torque_sign', 'moment_arm_m', 'length0_m',  # (14,) joint coordinate and geometry
     'f_max_n', 'l_opt_m', 'v_max_mps', 'c_sh', 'c_short', 'c_leng', 'c_mvl', 'c_pe', 'pe_max',
@@ -72,7 +72,8 @@ def passive_joint_torques(joints, q, qd, gen_force):
     for b in range(1, joints.neutral.size):
         c = 2 + b
         d = q[c] - joints.neutral[b]
-        tau = -joints.k_lin[b] * d - joints.k_cubic[b] * d * d * d - joints.damping[b] * qd[c]
+        tau = (joints.preload[b] - joints.k_lin[b] * d - joints.k_cubic[b] * d * d * d
+               - joints.damping[b] * qd[c])
         if d > joints.rom_hi[b]:
             e = d - joints.rom_hi[b]
             tau -= joints.k_stop[b] * e * e

@@ -39,7 +39,7 @@ SCHEMA = {
     'control.gain_scale': (float, 1.0, 0.0, 10.0, 'factor on every Table A1 PID gain'),
     'control.period_s': (float, 0.001, 1e-4, 0.01, 'control period, s (divides every T_de)'),
     'sim.end_s': (float, 2.5, 0.01, 60.0, 'event duration after t = 0, s'),
-    'sim.settle_s': (float, 1.5, 0.0, 10.0, 'settling time before t = 0, s'),
+    'sim.settle_s': (float, 2.0, 0.0, 10.0, 'settling time before t = 0, s'),
     'sim.substeps': (int, 4, 1, 100, 'plant sub-steps per control period'),
 }
 for _c in CONTROLLERS:
