@@ -1,10 +1,74 @@
-"""The `ahbm` command."""
+"""
+The ``ahbm`` command: run, validate and report the occupant model from a shell.
+
+Each sub-command lives in ``ahbm_ros.commands.<name>`` (see :data:`COMMANDS`);
+``python -m ahbm_ros.cli`` is the same as ``ahbm``.
+"""
+import argparse
+import contextlib
+import importlib
+import os
+import sys
+
+from ahbm_ros import __version__
+from ahbm_ros.errors import AhbmError
+
+COMMANDS = ('run', 'validate', 'report', 'scenarios')
+
+DESCRIPTION = """\
+ahbm runs the active human body model (AHBM) of a car occupant under braking
+(after Östh 2014): a seated driver or passenger, belted, whose neck, back and
+arm muscles are driven by delayed feedback controllers, in a vehicle that
+brakes with a named pulse. A run writes a folder with the full timeseries,
+a summary (head, T1 and sternum forward displacement, head flexion, belt
+force, muscle onset), plots and a report. The same model runs live as a
+ROS 2 node graph (see the README); this tool runs it in one process."""
+
+EPILOG = """\
+examples:
+  ahbm scenarios                          list the shipped scenarios
+  ahbm scenarios aeb_driver_standard      show its keys, values and ranges
+  ahbm run aeb_driver_standard            run it, write out/aeb_driver_standard
+  ahbm run aeb_passenger_standard --set belt.pretension.force_n=170 --out out/pt
+  ahbm validate                           run the targets C1-C6, print PASS/FAIL
+  ahbm report out/aeb_driver_standard     rewrite a run folder's report
+
+`ahbm COMMAND --help` explains each command. Exit status: 0 success,
+1 a run diverged or a validation target failed, 2 usage or configuration
+error, 130 interrupted."""
+
+
+def build_parser():
+    """Return the ``ahbm`` argument parser with every command of COMMANDS registered."""
+    parser = argparse.ArgumentParser(prog='ahbm', description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--version', action='version', version=f'ahbm_ros {__version__}')
+    sub = parser.add_subparsers(title='commands', dest='command', metavar='COMMAND',
+                                required=True)
+    for name in COMMANDS:
+        importlib.import_module(f'ahbm_ros.commands.{name}').register(sub)
+    return parser
 
 
 def main(argv=None):
-    """Entry point."""
-    print('ahbm')
-    return 0
+    """Parse ``argv`` (default sys.argv[1:]), run the command; return the exit status."""
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:   # --help, --version, usage errors: keep argparse's status
+            return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 2)
+        return int(args.func(args) or 0)
+    except AhbmError as exc:
+        print(f'ahbm: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('\nahbm: interrupted (no partial outputs are left behind)', file=sys.stderr)
+        return 130
+    except BrokenPipeError:         # stdout closed early, e.g. `ahbm scenarios NAME | head`
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == '__main__':

@@ -88,7 +88,5 @@ belt:
   damping_ns_per_m: 300.0
   comfort_n: 4.0                # retractor rewind-spring tension
   lock_accel_mps2: 4.41         # vehicle-sensitive lock, 0.45 g (MODEL.md 6)
-
-integration:
-  substeps: 4                   # plant sub-steps per control period
-  settle_s: 1.5                 # settling before t = 0 (references re-zeroed at 2/3 and at end)
+# Integration (control period, plant sub-steps, settling) is set per run: the sim.* and
+# control.period_s scenario keys (ahbm scenarios NAME lists them).

@@ -60,15 +60,26 @@ def rotate(phi, lx, lz):
 
 
 @njit
-def forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc):
+def rotate_cs(cs, b, lx, lz):
+    """Rotate a local vector of body b by its cached (cos, sin) pitch, cs (n, 2)."""
+    return lx * cs[b, 0] + lz * cs[b, 1], -lx * cs[b, 1] + lz * cs[b, 0]
+
+
+@njit
+def forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc, cs):
     """
     Absolute angles, rates, joint origins, their velocities and qdd-free accelerations.
+
+    ``cs`` receives each body's (cos, sin) of its pitch, so later force laws
+    rotate without recomputing trigonometry (the hot path runs 4000 times per s).
 
     ``origin_acc`` is the acceleration of each body origin with ``qdd = 0``
     (the ``dJ/dt qd`` part), used for the velocity-product term.
     """
     n = tree.parent.size
     phi[0] = q[2]
+    cs[0, 0] = np.cos(q[2])
+    cs[0, 1] = np.sin(q[2])
     omega[0] = qd[2]
     origin[0, 0] = q[0]
     origin[0, 1] = q[1]
@@ -79,8 +90,10 @@ def forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc):
     for b in range(1, n):
         p = tree.parent[b]
         phi[b] = phi[p] + q[2 + b]
+        cs[b, 0] = np.cos(phi[b])
+        cs[b, 1] = np.sin(phi[b])
         omega[b] = omega[p] + qd[2 + b]
-        rx, rz = rotate(phi[p], tree.joint_in_parent[b, 0], tree.joint_in_parent[b, 1])
+        rx, rz = rotate_cs(cs, p, tree.joint_in_parent[b, 0], tree.joint_in_parent[b, 1])
         origin[b, 0] = origin[p, 0] + rx
         origin[b, 1] = origin[p, 1] + rz
         # d/dt R(phi) r = omega * (r_z, -r_x); second derivative at qdd=0: -omega^2 r.
@@ -91,11 +104,11 @@ def forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc):
 
 
 @njit
-def point_state(tree, phi, omega, origin, origin_vel, body, lx, lz):
+def point_state(tree, cs, omega, origin, origin_vel, body, lx, lz):
     """Vehicle-frame position and velocity of a point fixed in a body (body -1: vehicle)."""
     if body < 0:
         return lx, lz, 0.0, 0.0
-    rx, rz = rotate(phi[body], lx, lz)
+    rx, rz = rotate_cs(cs, body, lx, lz)
     return (origin[body, 0] + rx, origin[body, 1] + rz,
             origin_vel[body, 0] + omega[body] * rz, origin_vel[body, 1] - omega[body] * rx)
 
@@ -114,7 +127,7 @@ def add_point_force(tree, origin, body, px, pz, fx, fz, gen_force):
 
 
 @njit
-def mass_matrix_and_bias(tree, phi, omega, origin, origin_acc, gx, gz, mass, bias, com):
+def mass_matrix_and_bias(tree, cs, omega, origin, origin_acc, gx, gz, mass, bias, com):
     """
     Mass matrix M(q), bias = c(q, qd) - Q_gravity, and body centres of mass.
 
@@ -125,32 +138,37 @@ def mass_matrix_and_bias(tree, phi, omega, origin, origin_acc, gx, gz, mass, bia
     nq = n + 2
     mass[:, :] = 0.0
     bias[:] = 0.0
-    jac = np.zeros((2, nq))
+    cols = np.empty(nq, np.int64)    # coordinates that move body b (its Jacobian's support)
+    jx = np.empty(nq)
+    jz = np.empty(nq)
+    rot = np.empty(nq)
     for b in range(n):
-        rx, rz = rotate(phi[b], tree.com_local[b, 0], tree.com_local[b, 1])
+        rx, rz = rotate_cs(cs, b, tree.com_local[b, 0], tree.com_local[b, 1])
         cx = origin[b, 0] + rx
         cz = origin[b, 1] + rz
         com[b, 0] = cx
         com[b, 1] = cz
         acc_x = origin_acc[b, 0] - omega[b] * omega[b] * rx
         acc_z = origin_acc[b, 1] - omega[b] * omega[b] * rz
-        jac[:, :] = 0.0
-        jac[0, 0] = 1.0
-        jac[1, 1] = 1.0
+        cols[0], jx[0], jz[0], rot[0] = 0, 1.0, 0.0, 0.0
+        cols[1], jx[1], jz[1], rot[1] = 1, 0.0, 1.0, 0.0
+        k = 2
         for a in range(b + 1):
             if tree.ancestor[b, a]:
-                jac[0, 2 + a] = cz - origin[a, 1]
-                jac[1, 2 + a] = -(cx - origin[a, 0])
+                cols[k] = 2 + a
+                jx[k] = cz - origin[a, 1]
+                jz[k] = -(cx - origin[a, 0])
+                rot[k] = 1.0
+                k += 1
         m = tree.mass_kg[b]
         inertia = tree.inertia_kgm2[b]
-        for i in range(nq):
-            ji0 = jac[0, i]
-            ji1 = jac[1, i]
-            wi = 1.0 if (i >= 2 and tree.ancestor[b, i - 2]) else 0.0
-            bias[i] += m * (ji0 * (acc_x - gx) + ji1 * (acc_z - gz))
-            for j in range(i, nq):
-                wj = 1.0 if (j >= 2 and tree.ancestor[b, j - 2]) else 0.0
-                mass[i, j] += m * (ji0 * jac[0, j] + ji1 * jac[1, j]) + inertia * wi * wj
+        fx = m * (acc_x - gx)
+        fz = m * (acc_z - gz)
+        for u in range(k):
+            i = cols[u]
+            bias[i] += jx[u] * fx + jz[u] * fz
+            for v in range(u, k):
+                mass[i, cols[v]] += m * (jx[u] * jx[v] + jz[u] * jz[v]) + inertia * rot[u] * rot[v]
     for i in range(nq):
         for j in range(i):
             mass[i, j] = mass[j, i]

@@ -132,12 +132,11 @@ def build(flat, fixed_base=False):
     """Load config with the scenario's overrides and build plant, controller and sensing."""
     bases = load_bases()
     plant_cfg = apply_overrides(bases['plant'], flat, 'plant')
-    plant_cfg['integration']['substeps'] = flat['sim.substeps']
     control = P.load_control_params(
         overrides=apply_overrides(bases['controllers'], flat, 'controllers'))
     occ, state, _info = build_occupant(plant_cfg, control, P.load_muscle_table(),
                                        P.load_hill_common(), flat['occupant.position'],
-                                       fixed_base=fixed_base)
+                                       substeps=flat['sim.substeps'], fixed_base=fixed_base)
     period = flat['control.period_s']
     anticipation = np.array([flat[f'control.anticipation_rad_per_mps2.{c}']
                              for c in P.CONTROLLERS])
@@ -247,5 +246,6 @@ def run(flat, vehicle=None, progress=None, fixed_base=False):
         done += m
         if progress:
             progress(done, n)
+    out[:, 0] = np.arange(out.shape[0]) * period  # blocks stamp rows from their own start
     cols = {name: out[:, i].copy() for i, name in enumerate(setup.columns)}
     return RunResult(cols, float(flat['pulse.onset_s']), flat, time.perf_counter() - start, error)

@@ -66,7 +66,8 @@ def _arm_ik(shoulder, target, l1, l2, side):
     return math.atan2(-ua[0], -ua[1]), math.atan2(-fa[0], -fa[1])
 
 
-def build_occupant(cfg, control, muscle_rows, hill_common, position, fixed_base=False):
+def build_occupant(cfg, control, muscle_rows, hill_common, position, substeps=1,
+                   fixed_base=False):
     """Return (Occupant, initial PlantState, info dict) for 'driver' or 'passenger'."""
     if position not in POSITIONS:
         raise ConfigError(f'occupant.position: must be one of {POSITIONS}, got {position!r}')
@@ -130,7 +131,7 @@ def build_occupant(cfg, control, muscle_rows, hill_common, position, fixed_base=
     rec = Recruitment(control.flexor_scale.copy(), control.extensor_scale.copy(),
                       control.t_ne_g.copy(), control.t_naa_g.copy(), control.t_nad_g.copy())
     occ = Occupant(tree, joints, muscles, rec, contacts, grips, belt, sensors, free0,
-                   int(cfg['integration']['substeps']), bool(fixed_base))
+                   int(substeps), bool(fixed_base))
     state = PlantState(q0.copy(), np.zeros_like(q0), np.zeros(contacts.body.size),
                        np.zeros(2), np.zeros(14), np.zeros(14), np.zeros(14))
     info = {'total_mass_kg': float(tree.mass_kg.sum()), 'q0': q0, 'knee': knee}

@@ -5,7 +5,7 @@ The plant (MODEL.md 5-6) takes, each control period, the controllers' requests
 ``u`` (7,), the vehicle's longitudinal acceleration and the pre-tension command,
 and advances: recruitment and co-contraction (Table A2), activation dynamics
 (Östh 2014, Eq. A13-A14) over the period, then the multibody in ``substeps``
-semi-implicit Euler steps with activations and vehicle inputs held
+RK4 steps with activations and vehicle inputs held
 (zero-order hold).  Everything here is numba so the loop stays live-fast.
 """
 from collections import namedtuple
@@ -15,7 +15,8 @@ import numpy as np
 from ahbm_ros.model._jit import njit
 from ahbm_ros.model.activation import activation_step
 from ahbm_ros.model.angles import included_angle_rad, segment_angle_rad
-from ahbm_ros.model.body import (forward_kinematics, mass_matrix_and_bias, rotate, solve_spd)
+from ahbm_ros.model.body import (forward_kinematics, mass_matrix_and_bias, rotate_cs,
+                                 solve_spd)
 from ahbm_ros.model.muscle import hill_force_into
 from ahbm_ros.model.recruitment import recruit
 from ahbm_ros.model.restraints import (belt_forces, belt_geometry, contact_forces, grip_forces,
@@ -99,12 +100,13 @@ def dynamics(occ, q, qd, anchors, spool, n_a, accel_x, pretension_n, dt, qdd, di
     origin = np.empty((n, 2))
     origin_vel = np.empty((n, 2))
     origin_acc = np.empty((n, 2))
-    forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc)
+    cs = np.empty((n, 2))
+    forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc, cs)
     mass = np.empty((nq, nq))
     bias = np.empty(nq)
     com = np.empty((n, 2))
     # Vehicle frame: gravity plus the inertial load -a_vehicle on every body.
-    mass_matrix_and_bias(tree, phi, omega, origin, origin_acc, -accel_x, -GRAVITY_MPS2,
+    mass_matrix_and_bias(tree, cs, omega, origin, origin_acc, -accel_x, -GRAVITY_MPS2,
                          mass, bias, com)
     gen = np.zeros(nq)
     passive_joint_torques(occ.joints, q, qd, gen)
@@ -112,13 +114,13 @@ def dynamics(occ, q, qd, anchors, spool, n_a, accel_x, pretension_n, dt, qdd, di
     ng = occ.grips.body.size
     k = N_DIAG_FIXED
     muscle_forces(occ.muscles, q, qd, n_a, gen, diag[k + nc + ng:])
-    contact_forces(occ.contacts, tree, phi, omega, origin, origin_vel, anchors, dt, gen,
+    contact_forces(occ.contacts, tree, cs, omega, origin, origin_vel, anchors, dt, gen,
                    diag[k:k + nc])
-    grip_forces(occ.grips, tree, phi, omega, origin, origin_vel, gen, diag[k + nc:k + nc + ng])
+    grip_forces(occ.grips, tree, cs, omega, origin, origin_vel, gen, diag[k + nc:k + nc + ng])
     npts = occ.belt.body.size
     pts = np.empty((npts, 2))
     vel = np.empty((npts, 2))
-    length, rate = belt_geometry(occ.belt, tree, phi, omega, origin, origin_vel, pts, vel)
+    length, rate = belt_geometry(occ.belt, tree, cs, omega, origin, origin_vel, pts, vel)
     target = retractor_update(occ.belt, length, occ.belt_free_length0_m, spool, accel_x,
                               pretension_n)
     diag[0] = belt_forces(occ.belt, tree, origin, pts, length, rate, occ.belt_free_length0_m,
@@ -136,21 +138,58 @@ def plant_step(occ, st, u, co_contraction, accel_x, pretension_n, period_s, diag
     """
     Advance the plant one control period (MODEL.md 1, loop step 4).
 
-    ``first`` receives the diagnostics at the start of the period (the row of t_k).
+    Recruitment and activation dynamics update once per period; the multibody
+    then takes ``occ.substeps`` classical Runge-Kutta (RK4) steps with inputs
+    held.  The hysteretic states (friction anchors, retractor spool) advance at
+    each sub-step's first stage only; the other stages work on copies, so a
+    trial stage never slips a contact or locks the belt.  ``first`` receives
+    the diagnostics at the start of the period (the row of t_k).
     """
     rec = occ.recruitment
     recruit(u, rec.flexor_scale, rec.extensor_scale, co_contraction, st.u_s)
     activation_step(st.n_e, st.n_a, st.u_s, period_s, rec.t_ne, rec.t_naa, rec.t_nad)
-    dt = period_s / occ.substeps
-    qdd = np.empty(st.q.size)
+    h = period_s / occ.substeps
+    nq = st.q.size
+    a1 = np.empty(nq)
+    a2 = np.empty(nq)
+    a3 = np.empty(nq)
+    a4 = np.empty(nq)
+    qs = np.empty(nq)
+    vs = np.empty(nq)
+    anchors = np.empty_like(st.anchors)
+    spool = np.empty_like(st.spool)
     for j in range(occ.substeps):
-        dynamics(occ, st.q, st.qd, st.anchors, st.spool, st.n_a, accel_x, pretension_n, dt,
-                 qdd, diag)
+        dynamics(occ, st.q, st.qd, st.anchors, st.spool, st.n_a, accel_x, pretension_n, h,
+                 a1, diag)
         if j == 0:
             first[:] = diag
-        for i in range(st.q.size):
-            st.qd[i] += dt * qdd[i]
-            st.q[i] += dt * st.qd[i]
+        for stage in range(3):
+            anchors[:] = st.anchors
+            spool[:] = st.spool
+            if stage == 0:    # k2 at the midpoint, from k1
+                for i in range(nq):
+                    vs[i] = st.qd[i] + 0.5 * h * a1[i]
+                    qs[i] = st.q[i] + 0.5 * h * st.qd[i]
+                dynamics(occ, qs, vs, anchors, spool, st.n_a, accel_x, pretension_n, h, a2,
+                         diag)
+            elif stage == 1:  # k3 at the midpoint, from k2
+                for i in range(nq):
+                    qs[i] = st.q[i] + 0.5 * h * vs[i]
+                    vs[i] = st.qd[i] + 0.5 * h * a2[i]
+                dynamics(occ, qs, vs, anchors, spool, st.n_a, accel_x, pretension_n, h, a3,
+                         diag)
+            else:             # k4 at the end, from k3
+                for i in range(nq):
+                    qs[i] = st.q[i] + h * vs[i]
+                    vs[i] = st.qd[i] + h * a3[i]
+                dynamics(occ, qs, vs, anchors, spool, st.n_a, accel_x, pretension_n, h, a4,
+                         diag)
+        for i in range(nq):
+            v2 = st.qd[i] + 0.5 * h * a1[i]
+            v3 = st.qd[i] + 0.5 * h * a2[i]
+            v4 = st.qd[i] + h * a3[i]
+            st.q[i] += h / 6.0 * (st.qd[i] + 2.0 * v2 + 2.0 * v3 + v4)
+            st.qd[i] += h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
 
 
 @njit(error_model='numpy')
@@ -169,22 +208,23 @@ def observe(occ, st, angle_ref, landmarks, angles, rates):
     origin = np.empty((n, 2))
     origin_vel = np.empty((n, 2))
     origin_acc = np.empty((n, 2))
-    forward_kinematics(tree, st.q, st.qd, phi, omega, origin, origin_vel, origin_acc)
+    cs = np.empty((n, 2))
+    forward_kinematics(tree, st.q, st.qd, phi, omega, origin, origin_vel, origin_acc, cs)
     sen = occ.sensors
     for i in range(sen.landmark_body.size):
         b = sen.landmark_body[i]
-        rx, rz = rotate(phi[b], sen.landmark_local[i, 0], sen.landmark_local[i, 1])
+        rx, rz = rotate_cs(cs, b, sen.landmark_local[i, 0], sen.landmark_local[i, 1])
         landmarks[i, 0] = origin[b, 0] + rx
         landmarks[i, 1] = origin[b, 1] + rz
     for i in range(sen.angle_body.size):
         b = sen.angle_body[i]
-        ux, uz = rotate(phi[b], sen.angle_axis[i, 0], sen.angle_axis[i, 1])
+        ux, uz = rotate_cs(cs, b, sen.angle_axis[i, 0], sen.angle_axis[i, 1])
         p = sen.elbow_parent[i]
         if p < 0:
             raw = segment_angle_rad(ux, uz)
             rates[i] = omega[b]
         else:
-            ax, az = rotate(phi[p], sen.angle_axis[i, 0], sen.angle_axis[i, 1])
+            ax, az = rotate_cs(cs, p, sen.angle_axis[i, 0], sen.angle_axis[i, 1])
             raw = included_angle_rad(ax, az, ux, uz)
             # Flexion rate; the forearm turns against its local pitch when it flexes.
             rates[i] = -(omega[b] - omega[p])

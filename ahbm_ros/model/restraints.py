@@ -22,7 +22,7 @@ from collections import namedtuple
 import numpy as np
 
 from ahbm_ros.model._jit import njit
-from ahbm_ros.model.body import add_point_force, point_state, rotate
+from ahbm_ros.model.body import add_point_force, point_state, rotate_cs
 
 Contacts = namedtuple('Contacts', [
     'body', 'point_local',        # int (n,), (n, 2): the contacting point
@@ -44,18 +44,18 @@ Belt = namedtuple('Belt', [
 
 
 @njit(error_model='numpy')
-def contact_forces(contacts, tree, phi, omega, origin, origin_vel, anchors, dt, gen_force,
+def contact_forces(contacts, tree, cs, omega, origin, origin_vel, anchors, dt, gen_force,
                    normal_out):
     """Apply every contact's force; update friction anchors; write normal forces (N)."""
     for i in range(contacts.body.size):
         b = contacts.body[i]
         pb = contacts.plane_body[i]
-        px, pz, vx, vz = point_state(tree, phi, omega, origin, origin_vel, b,
+        px, pz, vx, vz = point_state(tree, cs, omega, origin, origin_vel, b,
                                      contacts.point_local[i, 0], contacts.point_local[i, 1])
-        ox, oz, ovx, ovz = point_state(tree, phi, omega, origin, origin_vel, pb,
+        ox, oz, ovx, ovz = point_state(tree, cs, omega, origin, origin_vel, pb,
                                        contacts.plane_point[i, 0], contacts.plane_point[i, 1])
         if pb >= 0:
-            nx, nz = rotate(phi[pb], contacts.plane_normal[i, 0], contacts.plane_normal[i, 1])
+            nx, nz = rotate_cs(cs, pb, contacts.plane_normal[i, 0], contacts.plane_normal[i, 1])
             w = omega[pb]
         else:
             nx = contacts.plane_normal[i, 0]
@@ -92,12 +92,12 @@ def contact_forces(contacts, tree, phi, omega, origin, origin_vel, anchors, dt, 
 
 
 @njit(error_model='numpy')
-def grip_forces(grips, tree, phi, omega, origin, origin_vel, gen_force, force_out):
+def grip_forces(grips, tree, cs, omega, origin, origin_vel, gen_force, force_out):
     """Point-to-point spring-dampers; write each grip's force magnitude (N)."""
     for i in range(grips.body.size):
-        px, pz, vx, vz = point_state(tree, phi, omega, origin, origin_vel, grips.body[i],
+        px, pz, vx, vz = point_state(tree, cs, omega, origin, origin_vel, grips.body[i],
                                      grips.point_local[i, 0], grips.point_local[i, 1])
-        ax, az, avx, avz = point_state(tree, phi, omega, origin, origin_vel,
+        ax, az, avx, avz = point_state(tree, cs, omega, origin, origin_vel,
                                        grips.anchor_body[i], grips.anchor_local[i, 0],
                                        grips.anchor_local[i, 1])
         fx = -grips.k[i] * (px - ax) - grips.c[i] * (vx - avx)
@@ -108,11 +108,11 @@ def grip_forces(grips, tree, phi, omega, origin, origin_vel, gen_force, force_ou
 
 
 @njit(error_model='numpy')
-def belt_geometry(belt, tree, phi, omega, origin, origin_vel, pts, vel):
+def belt_geometry(belt, tree, cs, omega, origin, origin_vel, pts, vel):
     """Webbing points and velocities; return (length m, length rate m/s)."""
     n = belt.body.size
     for i in range(n):
-        px, pz, vx, vz = point_state(tree, phi, omega, origin, origin_vel, belt.body[i],
+        px, pz, vx, vz = point_state(tree, cs, omega, origin, origin_vel, belt.body[i],
                                      belt.point_local[i, 0], belt.point_local[i, 1])
         pts[i, 0] = px
         pts[i, 1] = pz

@@ -40,7 +40,7 @@ SCHEMA = {
     'control.period_s': (float, 0.001, 1e-4, 0.01, 'control period, s (divides every T_de)'),
     'sim.end_s': (float, 2.5, 0.01, 60.0, 'event duration after t = 0, s'),
     'sim.settle_s': (float, 2.0, 0.0, 10.0, 'settling time before t = 0, s'),
-    'sim.substeps': (int, 4, 1, 100, 'plant sub-steps per control period'),
+    'sim.substeps': (int, 1, 1, 100, 'plant RK4 sub-steps per control period'),
 }
 for _c in CONTROLLERS:
     SCHEMA[f'control.anticipation_rad_per_mps2.{_c}'] = (

@@ -1,0 +1,85 @@
+"""
+Sub-commands of the ``ahbm`` command line tool, one module per command.
+
+Each module has ``register(subparsers)``, which adds its parser with
+``set_defaults(func=main)``, and ``main(args) -> int`` (the exit status).
+Errors meant for the user are raised as :class:`ahbm_ros.errors.AhbmError`;
+``ahbm_ros.cli`` prints them and exits with status 2.  Heavy modules (numba
+kernels, matplotlib) are imported inside ``main`` so ``ahbm --help`` is fast.
+
+This module holds what several commands share: :func:`run_with_progress`.
+"""
+import sys
+import threading
+
+COMPILE_NOTE_AFTER_S = 1.5   # no progress this long on a fresh process: say it compiles
+BAR_DELAY_S = 1.0            # the progress bar appears only on runs longer than this
+
+
+class Progress:
+    """
+    Progress callback for ``loop.run``: a tqdm bar on stderr for runs longer than ~1 s.
+
+    Use as a context manager and pass the object as ``progress``.  If the model's
+    numba kernels are not yet loaded in this process and nothing has happened after
+    ``COMPILE_NOTE_AFTER_S``, a one-line note explains the wait (first compile ~15 s).
+    """
+
+    def __init__(self, total, label='', enabled=True, stream=None):
+        """Prepare a bar of ``total`` control steps named ``label``."""
+        self.total = total
+        self.label = label
+        self.enabled = enabled
+        self.stream = stream or sys.stderr
+        self._bar = None
+        self._timer = None
+        self._started = threading.Event()
+
+    def __enter__(self):
+        """Create the (delayed) bar and arm the compile note."""
+        if not self.enabled:
+            return self
+        from tqdm import tqdm
+        self._bar = tqdm(total=self.total, desc=self.label or None, unit='step',
+                         file=self.stream, delay=BAR_DELAY_S, leave=False, dynamic_ncols=True)
+        if not _kernels_loaded():
+            self._timer = threading.Timer(COMPILE_NOTE_AFTER_S, self._note)
+            self._timer.daemon = True
+            self._timer.start()
+        return self
+
+    def _note(self):
+        """Print the first-run compile note unless the run has already progressed."""
+        if not self._started.is_set():
+            self.stream.write('compiling model (first run only, up to ~15 s)…\n')
+            self.stream.flush()
+
+    def __call__(self, done, total):
+        """Advance the bar to ``done`` of ``total`` steps."""
+        self._started.set()
+        if self._bar is not None:
+            self._bar.total = total
+            self._bar.update(done - self._bar.n)
+
+    def __exit__(self, *exc):
+        """Stop the timer and remove the bar."""
+        self._started.set()
+        if self._timer is not None:
+            self._timer.cancel()
+        if self._bar is not None:
+            self._bar.close()
+        return False
+
+
+def _kernels_loaded():
+    """Return True if the batch loop's numba kernel is already compiled in this process."""
+    from ahbm_ros.model import loop
+    return bool(getattr(loop.run_steps, 'signatures', ()))
+
+
+def run_with_progress(flat, vehicle=None, label='', quiet=False):
+    """Run a resolved scenario with ``loop.run``, showing progress unless ``quiet``."""
+    from ahbm_ros.model import loop
+    total = int(round(flat['sim.end_s'] / flat['control.period_s'])) + 1
+    with Progress(total, label=label, enabled=not quiet) as progress:
+        return loop.run(flat, vehicle=vehicle, progress=progress)

@@ -1,0 +1,106 @@
+"""``ahbm run``: run one scenario and write its run folder."""
+import argparse
+from pathlib import Path
+import re
+import sys
+
+from ahbm_ros.commands import run_with_progress
+
+DESCRIPTION = """\
+Run one scenario of the occupant model and write its run folder:
+timeseries.csv (every signal, one row per control period), summary.json (peaks,
+peak times, muscle onset, the resolved scenario), plots.png and report.md/html.
+
+SCENARIO is a name under config/scenarios (see `ahbm scenarios`) or a YAML file.
+--set KEY=VALUE overrides one scenario key (repeatable); `ahbm scenarios NAME`
+lists the keys with their ranges, and plant.<path> / controllers.<type>.<field>
+override config/plant.yaml and config/ahbm_control.yaml (Table A1)."""
+
+EPILOG = """\
+examples:
+  ahbm run aeb_driver_standard
+  ahbm run aeb_passenger_standard --set belt.pretension.force_n=170 --out out/pt
+  ahbm run sled_8mps2_passenger --set control.gain_scale=2 --no-plots
+  ahbm run my_pulse.yaml --set sim.end_s=1.0 --quiet
+
+exit status: 0 done, 1 the plant diverged (outputs up to that step are written),
+2 bad scenario, key or value (nothing is written)."""
+
+
+def register(subparsers):
+    """Add the ``run`` parser."""
+    p = subparsers.add_parser('run', help='run one scenario and write its outputs',
+                              description=DESCRIPTION, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('scenario', metavar='SCENARIO',
+                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a scenario key, e.g. pulse.plateau_mps2=8 (repeatable)')
+    p.add_argument('--out', metavar='DIR',
+                   help='run folder to write (replaced as a whole; default out/<scenario>)')
+    p.add_argument('--no-plots', action='store_true',
+                   help='write only timeseries.csv and summary.json (no plots, no report)')
+    p.add_argument('-q', '--quiet', action='store_true',
+                   help='no progress bar and no summary table (errors still print)')
+    p.set_defaults(func=main)
+
+
+def safe_name(name):
+    """Return ``name`` usable as one folder name (no separators, not '.' or '..')."""
+    name = re.sub(r'[^\w.+-]', '_', str(name)).strip('.')
+    return name or 'run'
+
+
+def format_summary(summary):
+    """Return the summary as aligned lines: key, value, unit, time of peak."""
+    from ahbm_ros.io.report import summary_rows
+    rows = [('key', 'value', 'unit', 'peak at t (s)')]
+    rows += [r[:4] for r in summary_rows(summary)]
+    w = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = []
+    for i, r in enumerate(rows):
+        lines.append(f'{r[0]:<{w[0]}}  {r[1]:>{w[1]}}  {r[2]:<{w[2]}}  {r[3]:>{w[3]}}'.rstrip())
+        if i == 0:
+            lines.append('  '.join('-' * n for n in w))
+    return lines
+
+
+def format_targets(name, summary):
+    """Return one line per validation target that this scenario alone decides."""
+    from ahbm_ros.errors import AhbmError
+    from ahbm_ros.io import validation
+    try:
+        targets = validation.targets_for(validation.load_targets(), name)
+    except (OSError, AhbmError):
+        return []
+    single = [t for t in targets if len(t['scenarios']) == 1]
+    return [f"{r['id']} {r['status']}: {r['model']} vs target {r['target']} ({r['case']})"
+            for r in validation.evaluate(single, {name: summary})]
+
+
+def main(args):
+    """Run the scenario, write the run folder, print the summary; return the exit status."""
+    from ahbm_ros.io.outputs import run_files, write_run
+    from ahbm_ros.model.scenario import load_scenario, parse_set
+
+    sets = [parse_set(s) for s in args.sets]
+    flat = load_scenario(args.scenario, sets)
+    out = Path(args.out) if args.out else Path('out') / safe_name(flat['name'])
+    result = run_with_progress(flat, label=flat['name'], quiet=args.quiet)
+    summary = write_run(result, out, plots=not args.no_plots)
+    if not args.quiet:
+        desc = flat['description']
+        print(f"{flat['name']}: {desc}" if desc else flat['name'])
+        print(f'simulated {flat["sim.end_s"]:g} s in {result.wall_s:.2f} s wall time\n')
+        print('\n'.join(format_summary(summary)))
+        checks = format_targets(flat['name'], summary)
+        if checks:
+            print('\nvalidation (see `ahbm validate` for every target):')
+            print('\n'.join('  ' + c for c in checks))
+        print(f'\noutputs in {out}:')
+        print('\n'.join(f'  {p}' for p in run_files(out)))
+    if result.error:
+        print(f'ahbm: error: {result.error}; outputs up to that step written to {out}',
+              file=sys.stderr)
+        return 1
+    return 0
