@@ -49,8 +49,8 @@ joints:
   lumbar:     {k_lin: 60.0, k_cubic: 400.0, damping: 4.0, rom: [-0.30, 0.50], k_stop: 2000.0}
   lower_neck: {k_lin: 20.0, k_cubic: 60.0,  damping: 1.0, rom: [-0.50, 0.60], k_stop: 400.0}
   upper_neck: {k_lin: 10.0, k_cubic: 40.0,  damping: 0.5, rom: [-0.35, 0.35], k_stop: 300.0}
-  shoulder:   {k_lin: 3.0,  k_cubic: 5.0,   damping: 3.0, rom: [-1.50, 1.50], k_stop: 200.0}
-  elbow:      {k_lin: 2.0,  k_cubic: 5.0,   damping: 2.0, rom: [-1.20, 1.20], k_stop: 200.0}
+  shoulder:   {k_lin: 3.0,  k_cubic: 5.0,   damping: 12.0, rom: [-1.50, 1.50], k_stop: 200.0}
+  elbow:      {k_lin: 2.0,  k_cubic: 5.0,   damping: 6.0, rom: [-1.20, 1.20], k_stop: 200.0}
 
 # Lumped Hill muscle groups (MODEL.md 5): strength from Table A2 (config/ahbm_control.yaml),
 # shape from the Table A3 rows of the function code (PCSA-weighted), moment arm and fibre
@@ -84,7 +84,7 @@ belt:
   d_ring: [-0.330, 0.720]
   buckle: [0.000, -0.020]
   outboard_anchor: [-0.050, -0.170]
-  stiffness_n: 2000.0           # effective EA incl. chest soft tissue, N per unit strain [ours]
+  stiffness_n: 1500.0           # effective EA incl. chest soft tissue, N per unit strain [ours]
   damping_ns_per_m: 300.0
   comfort_n: 4.0                # retractor rewind-spring tension
   lock_accel_mps2: 4.41         # vehicle-sensitive lock, 0.45 g (MODEL.md 6)

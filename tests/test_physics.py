@@ -157,3 +157,26 @@ def test_state_namedtuple_matches_plant_contract():
     setup = loop.build(_flat())
     assert isinstance(setup.state, PlantState)
     assert setup.state.q.size == setup.occ.tree.parent.size + 2
+
+
+def _oscillation_rms(x, t, start, stop):
+    """RMS of x about a quadratic trend over [start, stop)."""
+    m = (t >= start) & (t < stop)
+    y = x[m] - np.polyval(np.polyfit(t[m], x[m], 2), t[m])
+    return float(np.sqrt(np.mean(y ** 2)))
+
+
+@pytest.mark.parametrize('name', ['aeb_driver_standard', 'aeb_passenger_standard',
+                                  'driver_braking'])
+def test_no_growing_oscillation_with_table_a1_gains(name):
+    """VALIDATION.md: stable with the Table A1 gains (second half of the plateau rings less)."""
+    flat = scenario.load_scenario(name)
+    res = loop.run(flat)
+    t = res.columns['t_s']
+    start = flat['pulse.onset_s'] + 0.4  # after the ramp's transient
+    stop = flat['pulse.onset_s'] + flat['pulse.duration_s'] - flat['pulse.release_s']
+    mid = 0.5 * (start + stop)
+    for c in P.CONTROLLERS:
+        first = _oscillation_rms(res.columns[f'angle_{c}_rad'], t, start, mid)
+        second = _oscillation_rms(res.columns[f'angle_{c}_rad'], t, mid, stop)
+        assert second <= first + 1e-4, (c, first, second)
