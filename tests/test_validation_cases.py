@@ -1,0 +1,56 @@
+"""The thesis targets C1-C6 and its qualitative findings (VALIDATION.md), run on the model."""
+import pytest
+
+from ahbm_ros.io import validation
+from ahbm_ros.io.summary import summarize
+from ahbm_ros.model import loop, scenario
+
+
+@pytest.fixture(scope='module')
+def summaries():
+    """Summaries of every scenario a target needs, plus the driver pre-tension case."""
+    names = {n for t in validation.load_targets() for n in t['scenarios']}
+    names.add('aeb_driver_pretension_170n')
+    out = {}
+    for name in sorted(names):
+        res = loop.run(scenario.load_scenario(name))
+        assert not res.error, (name, res.error)
+        out[name] = summarize(res.columns, res.pulse_onset_s)
+    return out
+
+
+@pytest.mark.parametrize('target_id', ['C1', 'C2', 'C3', 'C4', 'C5', 'C6'])
+def test_calibration_target_passes(summaries, target_id):
+    rows = validation.evaluate(validation.load_targets(), summaries)
+    row = next(r for r in rows if r['id'] == target_id)
+    assert row['status'] == 'PASS', row
+
+
+def test_passengers_move_more_than_drivers(summaries):
+    for key in ('head_forward_peak_mm', 't1_forward_peak_mm', 'sternum_forward_peak_mm'):
+        assert summaries['aeb_driver_standard'][key] < summaries['aeb_passenger_standard'][key]
+        assert (summaries['aeb_driver_pretension_170n'][key]
+                < summaries['aeb_passenger_pretension_170n'][key])
+
+
+def test_standard_belt_muscles_start_after_onset(summaries):
+    for name in ('aeb_driver_standard', 'aeb_passenger_standard'):
+        assert 0.0 < summaries[name]['muscle_onset_s'] < 0.3
+
+
+def test_pretensioned_belt_muscles_start_after_belt_pull_before_onset(summaries):
+    trigger_s = scenario.load_scenario('aeb_passenger_pretension_170n')[
+        'belt.pretension.trigger_s']
+    for name in ('aeb_passenger_pretension_170n', 'aeb_driver_pretension_170n'):
+        assert trigger_s < summaries[name]['muscle_onset_s'] < 0.0, name
+
+
+def test_pretension_reduces_forward_excursion_for_both_positions(summaries):
+    for pos in ('driver', 'passenger'):
+        assert (summaries[f'aeb_{pos}_pretension_170n']['head_forward_peak_mm']
+                < summaries[f'aeb_{pos}_standard']['head_forward_peak_mm'])
+
+
+def test_driver_braking_agonists_reach_braking_levels(summaries):
+    """Driver braking agonist activations reach 45-50 % (Paper VI); allow 35-70 %."""
+    assert 0.35 <= summaries['driver_braking']['peak_activation'] <= 0.70
