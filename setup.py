@@ -53,9 +53,7 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
     ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
-    ('share/' + PACKAGE + '/bags',
-     [p for p in glob('bags/**', recursive=True) if os.path.isfile(p)]),
-] + _tree('config', 'share/' + PACKAGE + '/config')
+] + _tree('config', 'share/' + PACKAGE + '/config') + _tree('bags', 'share/' + PACKAGE + '/bags')
 if any(cmd in sys.argv for cmd in ('bdist_wheel', 'editable_wheel')):
     data_files.append(('lib/' + PACKAGE, _ament_launchers()))
 

@@ -13,7 +13,7 @@ import sys
 from ahbm_ros import __version__
 from ahbm_ros.errors import AhbmError
 
-COMMANDS = ('run', 'validate', 'report', 'scenarios')
+COMMANDS = ('run', 'validate', 'report', 'scenarios', 'sweep', 'tune')
 
 DESCRIPTION = """\
 ahbm runs the active human body model (AHBM) of a car occupant under braking

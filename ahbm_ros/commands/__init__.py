@@ -12,6 +12,8 @@ This module holds what several commands share: :func:`run_with_progress`.
 import sys
 import threading
 
+import numpy as np
+
 COMPILE_NOTE_AFTER_S = 1.5   # no progress this long on a fresh process: say it compiles
 BAR_DELAY_S = 1.0            # the progress bar appears only on runs longer than this
 
@@ -83,3 +85,50 @@ def run_with_progress(flat, vehicle=None, label='', quiet=False):
     total = int(round(flat['sim.end_s'] / flat['control.period_s'])) + 1
     with Progress(total, label=label, enabled=not quiet) as progress:
         return loop.run(flat, vehicle=vehicle, progress=progress)
+
+
+def add_input_options(parser):
+    """Add the options every simulating command shares: --set, --params, vehicle data."""
+    parser.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
+                        help='override a scenario key, e.g. pulse.plateau_mps2=8 (repeatable)')
+    parser.add_argument('--params', action='append', default=[], metavar='FILE',
+                        help='YAML of overrides, e.g. the tuned_params.yaml `ahbm tune` '
+                             'writes (repeatable; --set wins)')
+    parser.add_argument('--vehicle-bag', metavar='PATH',
+                        help='replay recorded vehicle data (rosbag2 MCAP/sqlite3 bag or CSV) '
+                             'instead of the scenario pulse')
+    parser.add_argument('--mapping', metavar='FILE',
+                        help='which topic/field is the acceleration and the pre-tension '
+                             '(default config/vehicle_mapping.yaml; '
+                             'vehicle_mapping_imu for sensor_msgs/Imu logs)')
+
+
+def load_inputs(args):
+    """
+    Resolve the scenario with --params/--set and load --vehicle-bag: (flat, vehicle, note).
+
+    With recorded data the run ends with the data (``sim.end_s`` is capped) and the
+    deceleration onset is the one detected in (or declared for) the recording.
+    """
+    from ahbm_ros.model.scenario import load_scenario, parse_set
+    sets = []
+    if args.params:
+        from ahbm_ros.studies.tune import params_to_sets
+        for path in args.params:
+            sets += params_to_sets(path)
+    sets += [parse_set(s) for s in args.sets]
+    flat = load_scenario(args.scenario, sets)
+    if not getattr(args, 'vehicle_bag', None):
+        return flat, None, ''
+    from ahbm_ros.io.bags import load_vehicle_series
+    period = flat['control.period_s']
+    vehicle = load_vehicle_series(args.vehicle_bag, mapping=args.mapping, period_s=period)
+    note = f'vehicle input from {args.vehicle_bag}'
+    if getattr(vehicle, 'onset_s', None) is not None:
+        flat['pulse.onset_s'] = float(vehicle.onset_s)
+        note += f' (deceleration onset at t = {vehicle.onset_s:.3f} s)'
+    last = int(np.floor(vehicle.t_s[-1] / period + 1e-9)) * period
+    if last < flat['sim.end_s']:
+        flat['sim.end_s'] = round(last, 9)
+        note += f'; run ends with the data at {last:.3f} s'
+    return flat, vehicle, note

@@ -4,7 +4,7 @@ from pathlib import Path
 import re
 import sys
 
-from ahbm_ros.commands import run_with_progress
+from ahbm_ros.commands import add_input_options, load_inputs, run_with_progress
 
 DESCRIPTION = """\
 Run one scenario of the occupant model and write its run folder:
@@ -22,6 +22,9 @@ examples:
   ahbm run aeb_passenger_standard --set belt.pretension.force_n=170 --out out/pt
   ahbm run sled_8mps2_passenger --set control.gain_scale=2 --no-plots
   ahbm run my_pulse.yaml --set sim.end_s=1.0 --quiet
+  ahbm run aeb_driver_standard --vehicle-bag bags/vehicle_log_imu \
+      --mapping config/vehicle_mapping_imu.yaml --bag out/imu_run.bag
+  ahbm run aeb_driver_standard --params out/tune/tuned_params.yaml
 
 exit status: 0 done, 1 the plant diverged (outputs up to that step are written),
 2 bad scenario, key or value (nothing is written)."""
@@ -34,8 +37,12 @@ def register(subparsers):
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('scenario', metavar='SCENARIO',
                    help='scenario name (config/scenarios/<name>.yaml) or YAML path')
-    p.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key, e.g. pulse.plateau_mps2=8 (repeatable)')
+    add_input_options(p)
+    p.add_argument('--bag', metavar='PATH',
+                   help='also write the run as a rosbag2 bag of the graph topics (MCAP; '
+                        'a .db3 suffix or --bag-storage sqlite3 for sqlite3)')
+    p.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default=None,
+                   help='storage of --bag (default mcap)')
     p.add_argument('--out', metavar='DIR',
                    help='run folder to write (replaced as a whole; default out/<scenario>)')
     p.add_argument('--no-plots', action='store_true',
@@ -81,13 +88,20 @@ def format_targets(name, summary):
 def main(args):
     """Run the scenario, write the run folder, print the summary; return the exit status."""
     from ahbm_ros.io.outputs import run_files, write_run
-    from ahbm_ros.model.scenario import load_scenario, parse_set
 
-    sets = [parse_set(s) for s in args.sets]
-    flat = load_scenario(args.scenario, sets)
+    flat, vehicle, note = load_inputs(args)
     out = Path(args.out) if args.out else Path('out') / safe_name(flat['name'])
-    result = run_with_progress(flat, label=flat['name'], quiet=args.quiet)
-    summary = write_run(result, out, plots=not args.no_plots)
+    if note and not args.quiet:
+        print(note, file=sys.stderr)
+    result = run_with_progress(flat, vehicle=vehicle, label=flat['name'], quiet=args.quiet)
+    summary = write_run(result, out, plots=not args.no_plots,
+                        vehicle_source=args.vehicle_bag)
+    if args.bag:
+        from ahbm_ros.io.bags import write_bag
+        storage = args.bag_storage or ('sqlite3' if args.bag.endswith('.db3') else 'mcap')
+        write_bag(args.bag, result.columns, flat, storage=storage)
+        if not args.quiet:
+            print(f'bag written to {args.bag} ({storage})', file=sys.stderr)
     if not args.quiet:
         desc = flat['description']
         print(f"{flat['name']}: {desc}" if desc else flat['name'])

@@ -12,12 +12,14 @@ import time
 
 import numpy as np
 
+from ahbm_ros.errors import AhbmError
 from ahbm_ros.model import params as P
 from ahbm_ros.model._jit import njit
 from ahbm_ros.model.controller import PostureController, control_step
 from ahbm_ros.model.delay import delay_steps, neural_delay_step
 from ahbm_ros.model.occupant import COORDS, LANDMARKS, build_occupant
-from ahbm_ros.model.plant import observe, plant_step
+from ahbm_ros.model.plant import (STOP_MARGIN_RAD, check_state, describe_fault, observe,
+                                  plant_step)
 from ahbm_ros.model.scenario import VehicleSeries, apply_overrides, load_bases
 
 N_C = len(P.CONTROLLERS)
@@ -86,8 +88,13 @@ def write_row(row, t, accel, pt, angles, rates, delayed, reference, u, st, diag,
 @njit(error_model='numpy')
 def run_steps(occ, st, k0, n, period, accel, pt, co_contraction, history, steps, pid_state,
               anticipation, anticipatory, kp, ki, kd, t_f, angle_ref, landmarks0, contact_kind,
-              grip_kind, out, record):
-    """Run n control steps from step k0 (inputs indexed from 0); rows into ``out`` if record."""
+              grip_kind, out, record, fault):
+    """
+    Run n control steps from step k0 (inputs indexed from 0); rows into ``out`` if record.
+
+    Stops early, returning the step, when :func:`check_state` reports a fault
+    (its code in ``fault[0]``); otherwise returns n.
+    """
     landmarks = np.empty((landmarks0.shape[0], 2))
     angles = np.empty(N_C)
     rates = np.empty(N_C)
@@ -106,9 +113,9 @@ def run_steps(occ, st, k0, n, period, accel, pt, co_contraction, history, steps,
         if record:
             write_row(out[k], k * period, accel[k], pt[k], angles, rates, delayed, reference, u,
                       st, first, contact_kind, grip_kind, landmarks, landmarks0)
-        for i in range(st.q.size):
-            if not np.isfinite(st.q[i]) or not np.isfinite(st.qd[i]):
-                return k
+        fault[0] = check_state(occ, st, STOP_MARGIN_RAD)
+        if fault[0]:
+            return k
     return n
 
 
@@ -152,15 +159,16 @@ def build(flat, fixed_base=False):
 
 
 def _step_block(setup, history, k0, n, accel, pt, angle_ref, landmarks0, out=None,
-                passive=False):
+                passive=False, fault=None):
     c = setup.controller
+    fault = np.zeros(1, np.int64) if fault is None else fault
     rec = out is not None
     buf = out if rec else np.zeros((1, 1))
     kp, ki, kd = (np.zeros_like(c.kp),) * 3 if passive else (c.kp, c.ki, c.kd)
     return run_steps(setup.occ, setup.state, k0, n, setup.flat['control.period_s'], accel, pt,
                      setup.co_contraction, history, setup.steps, c.state, c.anticipation,
                      c.anticipatory, kp, ki, kd, c.t_f, angle_ref, landmarks0,
-                     setup.contact_kind, setup.grip_kind, buf, rec)
+                     setup.contact_kind, setup.grip_kind, buf, rec, fault)
 
 
 def current_angles(setup, angle_ref):
@@ -188,8 +196,13 @@ def settle(setup):
     zeros = np.zeros(max(n, 1))
     k = 0
     for part, passive in ((n // 2, True), (n - n // 2, False)):
-        _step_block(setup, history, k, part, zeros, zeros, angle_ref, np.zeros((3, 2)),
-                    passive=passive)
+        fault = np.zeros(1, np.int64)
+        ran = _step_block(setup, history, k, part, zeros, zeros, angle_ref, np.zeros((3, 2)),
+                          passive=passive, fault=fault)
+        if ran < part:
+            raise AhbmError(f'plant diverged while settling, at settling step {k + ran}: '
+                            f'{describe_fault(int(fault[0]), COORDS)}; check the plant and '
+                            'posture parameters')
         k += part
         _, rel = current_angles(setup, angle_ref)
         # Re-zero: y -= rel everywhere (buffer, PID error memory) so the loop is continuous.
@@ -236,12 +249,14 @@ def run(flat, vehicle=None, progress=None, fixed_base=False):
     error = ''
     while done < n:
         m = min(block, n - done)
+        fault = np.zeros(1, np.int64)
         ran = _step_block(setup, history, k0 + done, m, accel[done:], pt[done:], angle_ref, lm0,
-                          out[done:done + m])
+                          out[done:done + m], fault=fault)
         if ran < m:
-            error = f'plant diverged at step {done + ran} (t = {(done + ran) * period:.4f} s): ' \
-                    'non-finite state'
-            out = out[:done + ran + 1]
+            step = done + ran
+            error = (f'plant diverged at step {step} (t = {step * period:.4f} s): '
+                     f'{describe_fault(int(fault[0]), COORDS)}; outputs kept up to that step')
+            out = out[:step + 1]
             break
         done += m
         if progress:

@@ -46,6 +46,8 @@ PlantState = namedtuple('PlantState', ['q', 'qd', 'anchors', 'spool', 'n_e', 'n_
 
 #: Diagnostics written by every dynamics evaluation, in this order.
 N_DIAG_FIXED = 4  # belt tension, belt payout, retractor locked, belt target
+STOP_MARGIN_RAD = 0.5  # beyond a stop by this much the plant has diverged
+MAX_RATE = 100.0  # m/s or rad/s: far above any braking response, so a blow-up
 
 
 @njit(error_model='numpy')
@@ -239,6 +241,37 @@ def observe(occ, st, angle_ref, landmarks, angles, rates):
             while d <= -0.5 * np.pi:
                 d += np.pi
         angles[i] = d
+
+
+@njit(error_model='numpy')
+def check_state(occ, st, stop_margin_rad):
+    """
+    Return 0 if the state is sane, else a fault code naming the quantity.
+
+    1 + i: coordinate i (or its rate) is not finite; 200 + i: its rate is
+    beyond ``MAX_RATE`` (an energy blow-up: no braking occupant moves so fast);
+    100 + b: joint of body b is more than ``stop_margin_rad`` beyond its stop.
+    """
+    for i in range(st.q.size):
+        if not (np.isfinite(st.q[i]) and np.isfinite(st.qd[i])):
+            return 1 + i
+        if abs(st.qd[i]) > MAX_RATE:
+            return 200 + i
+    j = occ.joints
+    for b in range(1, j.neutral.size):
+        d = st.q[2 + b] - j.neutral[b]
+        if d > j.rom_hi[b] + stop_margin_rad or d < j.rom_lo[b] - stop_margin_rad:
+            return 100 + b
+    return 0
+
+
+def describe_fault(code, coords):
+    """Human-readable name of a :func:`check_state` fault code."""
+    if code >= 200:
+        return f'energy blow-up: rate of {coords[code - 200]} above {MAX_RATE:g} (m or rad)/s'
+    if code >= 100:
+        return f'joint {coords[2 + code - 100]} beyond its range-of-motion stop'
+    return f'non-finite {coords[code - 1]}'
 
 
 def n_diag(occ):

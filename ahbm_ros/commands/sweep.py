@@ -1,0 +1,146 @@
+"""``ahbm sweep``: run a scenario over a grid or list of key values, in parallel."""
+import argparse
+from pathlib import Path
+import sys
+import time
+
+DESCRIPTION = """\
+Parameter study: run one scenario for every combination of the --grid values
+(full factorial) and/or every --case, in parallel, and tabulate the summaries.
+
+KEY is any scenario key `ahbm run --set` accepts (`ahbm scenarios NAME` lists
+them), including plant.<path> and controllers.<type>.<field> (Table A1 gains).
+--grid KEY=V1,V2,...     values of one key (repeat --grid for more keys); or
+--grid KEY=START:STOP:N  N evenly spaced values from START to STOP
+--case 'K=V,K2=V2'       one case of a list (repeatable); combined with every
+                         grid point if --grid is given too
+--set KEY=VALUE          applied to every case (e.g. a shorter sim.end_s)
+
+Runs on all local cores (one worker process each) by default, or on a Dask
+distributed cluster with --scheduler ADDRESS (start one with `dask scheduler`
+and `dask worker ADDRESS` where ahbm_ros is installed).  Resumable: every
+finished case is saved in DIR/cases/, so running the same command again (e.g.
+after Ctrl-C) runs only the missing cases.  A failing case (bad value, diverged
+plant) is reported and does not stop the others.
+
+Writes DIR/sweep.csv (one row per case: case_id, the swept keys, status, error,
+wall_s and every summary key) and DIR/sweep.png (heat map of --metric for a
+two-key grid, with the values in the cells; lines otherwise)."""
+
+EPILOG = """\
+examples:
+  ahbm sweep aeb_passenger_standard \\
+      --grid belt.pretension.force_n=170,270,370,470,570 \\
+      --grid belt.pretension.trigger_s=-0.25,-0.15,-0.05,0.05,0.15
+  ahbm sweep aeb_driver_standard --grid control.gain_scale=0.5:2:7 --metric head_flexion_peak_deg
+  ahbm sweep aeb_passenger_standard --case 'pulse.plateau_mps2=4' \\
+      --case 'pulse.plateau_mps2=11,belt.pretension.force_n=170'
+  ahbm sweep sled_8mps2_passenger --grid controllers.head.kp=0.5,1,2 \
+      --scheduler tcp://10.0.0.5:8786
+
+exit status: 0 every case ok, 1 some cases failed or diverged (the others are
+written), 2 bad arguments or scenario (nothing is run)."""
+
+
+def register(subparsers):
+    """Add the ``sweep`` parser."""
+    p = subparsers.add_parser('sweep', help='parameter study over scenario keys (grid or list)',
+                              description=DESCRIPTION, epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('scenario', metavar='SCENARIO',
+                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p.add_argument('--grid', dest='grids', action='append', default=[], metavar='KEY=V1,V2,...',
+                   help='values of one key; the cases are every combination (repeatable)')
+    p.add_argument('--case', dest='cases', action='append', default=[], metavar="'K=V,K2=V2'",
+                   help='one case of a list of cases (repeatable)')
+    p.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
+                   help='override a scenario key in every case (repeatable)')
+    p.add_argument('--metric', default='head_forward_peak_mm', metavar='KEY',
+                   help='summary key drawn in sweep.png (default head_forward_peak_mm)')
+    p.add_argument('--out', metavar='DIR', default='out/sweep',
+                   help='output folder (default out/sweep); finished cases in DIR/cases are '
+                        'reused')
+    p.add_argument('--scheduler', metavar='ADDRESS',
+                   help='Dask scheduler address (tcp://host:8786); default: a local cluster')
+    p.add_argument('--workers', type=int, metavar='N',
+                   help='local worker processes (default: one per core)')
+    p.add_argument('--retry-failed', action='store_true',
+                   help='rerun saved cases whose status is not ok')
+    p.add_argument('-q', '--quiet', action='store_true',
+                   help='no progress bar and no case table (errors still print)')
+    p.set_defaults(func=main)
+
+
+def check_key(key):
+    """Raise ConfigError unless ``key`` is a scenario key or a valid override path."""
+    from ahbm_ros.errors import ConfigError
+    from ahbm_ros.model import scenario as sc
+    if key in sc.SCHEMA:
+        return
+    section = key.split('.')[0]
+    if section not in sc.OVERRIDE_SECTIONS:
+        sc.resolve({}, [(key, 0)], source='--grid/--case')   # raises: unknown, did you mean
+        return
+    node = sc.load_bases()[section]
+    for part in key.split('.')[1:]:
+        if not isinstance(node, dict) or part not in node:
+            valid = ', '.join(sorted(node)) if isinstance(node, dict) else '(a leaf)'
+            raise ConfigError(f'--grid/--case {key}: unknown key {part!r}; valid here: {valid}')
+        node = node[part]
+
+
+def _table(rows, keys, metric):
+    """Return aligned lines: case id, swept values, status, metric."""
+    from ahbm_ros.studies.sweep import format_value
+    head = ['case'] + [k for k in keys] + ['status', metric]
+    lines = [head]
+    for r in rows:
+        value = r.get(metric)
+        text = f'{value:.4g}' if isinstance(value, float) else ('' if value is None else
+                                                                str(value))
+        lines.append([r['case_id']] + [format_value(r.get(k, '')) for k in keys] +
+                     [r.get('status', ''), text])
+    w = [max(len(str(line[i])) for line in lines) for i in range(len(head))]
+    return ['  '.join(f'{str(c):<{w[i]}}' for i, c in enumerate(line)).rstrip()
+            for line in lines]
+
+
+def main(args):
+    """Run the sweep, write sweep.csv and sweep.png, print a summary; return the status."""
+    from ahbm_ros.errors import ConfigError
+    from ahbm_ros.model.scenario import load_scenario, parse_set
+    from ahbm_ros.studies import sweep
+
+    sets = [parse_set(s) for s in args.sets]
+    load_scenario(args.scenario, sets)          # bad scenario or --set: exit 2, run nothing
+    grids = [sweep.parse_grid(g) for g in args.grids]
+    cases = sweep.expand_grid(grids, args.cases or None)
+    keys = sweep.swept_keys(cases, cases=cases)
+    for key in keys:
+        check_key(key)
+    if args.metric not in sweep.summary_keys() + ['wall_s']:
+        raise ConfigError(f'--metric {args.metric}: not a summary key; choose one of '
+                          f'{", ".join(sweep.summary_keys())}')
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f'--workers: must be >= 1, got {args.workers}')
+    out = Path(args.out)
+    start = time.perf_counter()
+    rows = sweep.run_sweep(args.scenario, cases, out, scheduler=args.scheduler,
+                           workers=args.workers, progress=not args.quiet, base_sets=sets,
+                           metric=args.metric, retry_failed=args.retry_failed)
+    wall = time.perf_counter() - start
+    bad = [r for r in rows if r.get('status') != 'ok']
+    resumed = sum(bool(r.get('cached')) for r in rows)
+    if not args.quiet:
+        print('\n'.join(_table(rows, keys, args.metric)))
+        print()
+    note = f', {resumed} from a previous run' if resumed else ''
+    print(f'{len(rows)} cases{note}: {len(rows) - len(bad)} ok, {len(bad)} not ok; '
+          f'{wall:.1f} s wall')
+    for r in bad:
+        label = ', '.join(f'{k}={r.get(k)}' for k in keys if k in r)
+        print(f'ahbm sweep: case {r["case_id"]} ({label}): {r.get("status")}: '
+              f'{r.get("error")}', file=sys.stderr)
+    print(f'outputs: {out / sweep.CSV_NAME}, {out / sweep.PNG_NAME} (cases in '
+          f'{out / sweep.CASE_DIR})')
+    return 1 if bad else 0

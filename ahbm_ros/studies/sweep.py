@@ -1,0 +1,691 @@
+"""
+Sweeps: run one scenario over a grid or a list of ``--set`` overrides, in parallel.
+
+A *case* is a mapping ``{scenario key: value}`` applied on top of the scenario (and of
+any ``base_sets`` common to every case), exactly like ``ahbm run SCENARIO --set k=v``.
+:func:`expand_grid` builds the cases of a full grid (``--grid k=v1,v2``) and/or a list
+(``--case 'k=v,k2=v2'``); :func:`run_case` runs one case and returns its summary row;
+:func:`run_sweep` runs many on a Dask distributed cluster and tabulates them.
+
+Execution: always through ``dask.distributed``.  Without a scheduler address a
+``LocalCluster`` is started with one single-threaded worker *process* per core (the
+model is numba code holding the GIL, so processes, not threads); with an address the
+same code submits to that cluster (its workers must be able to import ``ahbm_ros`` and
+see the same scenario files).
+
+Resuming: every finished case is saved as ``<out_dir>/cases/<case_id>.json``
+(atomically, by the client, as soon as it completes).  ``case_id`` is a stable hash of
+the scenario, the complete set of overrides and an optional ``tag``, so re-running the
+same sweep skips the finished cases and runs only the missing ones (an interrupted
+sweep loses nothing that had finished).  A case that failed inside the model (bad
+value, exception) is saved too and not rerun unless ``retry_failed`` (which reruns every
+saved case whose status is not ``ok``); a case lost by
+the cluster (worker died) is not saved, so it is rerun next time.
+
+Failures: one failing case never stops the others.  Its row has ``status`` ``failed``
+(loading or running raised; ``error`` holds the message), ``diverged`` (the plant
+diverged; the summary covers the part that ran) or ``lost`` (the cluster lost it);
+successful rows have ``status`` ``ok``.
+
+Outputs: ``sweep.csv`` (one row per case: ``case_id``, the swept keys, ``status``,
+``error``, ``wall_s``, every summary key of :func:`ahbm_ros.io.summary.summarize`) and
+``sweep.png`` (a heat map of ``metric`` with annotated values for a complete two-key
+grid; lines otherwise).
+"""
+import contextlib
+import csv
+import functools
+import hashlib
+import io
+import itertools
+import json
+import logging
+import math
+import os
+from pathlib import Path
+import sys
+import time
+import traceback
+import uuid
+
+import numpy as np
+
+from ahbm_ros.errors import AhbmError, ConfigError
+from ahbm_ros.io.timeseries import atomic_open, atomic_write_bytes, atomic_write_json
+
+DEFAULT_METRIC = 'head_forward_peak_mm'
+FIRST_COLUMNS = ('case_id',)
+STATUS_COLUMNS = ('status', 'error', 'wall_s')
+CASE_DIR = 'cases'
+CSV_NAME = 'sweep.csv'
+PNG_NAME = 'sweep.png'
+MAX_LINES = 12
+
+
+def local_cores():
+    """Return the number of CPU cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+# --- building cases -------------------------------------------------------------------------
+
+def _split_top(text, sep=','):
+    """Split ``text`` on ``sep`` outside brackets and braces (YAML flow lists stay whole)."""
+    parts, depth, cur = [], 0, []
+    for ch in text:
+        if ch in '[{':
+            depth += 1
+        elif ch in ']}':
+            depth -= 1
+        if ch == sep and depth == 0:
+            parts.append(''.join(cur))
+            cur = []
+        else:
+            cur.append(ch)
+    parts.append(''.join(cur))
+    return parts
+
+
+def _parse_value(key, raw):
+    """Parse one value the way ``--set key=value`` does (YAML scalar)."""
+    from ahbm_ros.model.scenario import parse_set
+    return parse_set(f'{key}={raw}')[1]
+
+
+def _parse_range(raw):
+    """Return linspace values of ``START:STOP:NUM``, or None if ``raw`` is not of that form."""
+    parts = raw.split(':')
+    if len(parts) != 3:
+        return None
+    try:
+        start, stop, num = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        return None
+    if num < 1:
+        raise ConfigError(f'--grid {raw}: NUM must be >= 1')
+    return [float(f'{v:.12g}') for v in np.linspace(start, stop, num)]
+
+
+def parse_grid(text):
+    """
+    Parse one ``--grid KEY=V1,V2,...`` (or ``KEY=START:STOP:NUM``) into (key, [values]).
+
+    Values are YAML scalars like ``--set`` values; ``START:STOP:NUM`` gives NUM evenly
+    spaced numbers from START to STOP inclusive.
+    """
+    if '=' not in text:
+        raise ConfigError(f'--grid {text}: expected KEY=V1,V2,... or KEY=START:STOP:NUM')
+    key, raw = text.split('=', 1)
+    key = key.strip()
+    if not key:
+        raise ConfigError(f'--grid {text}: empty key')
+    values = _parse_range(raw.strip())
+    if values is None:
+        values = [_parse_value(key, v) for v in _split_top(raw) if v.strip()]
+    if not values:
+        raise ConfigError(f'--grid {text}: no values')
+    return key, values
+
+
+def parse_case(text):
+    """Parse one ``--case 'k=v,k2=v2'`` into a dict of overrides."""
+    case = {}
+    for piece in _split_top(text):
+        if not piece.strip():
+            continue
+        if '=' not in piece:
+            raise ConfigError(f'--case {text}: {piece!r} is not key=value')
+        key, raw = piece.split('=', 1)
+        key = key.strip()
+        if key in case:
+            raise ConfigError(f'--case {text}: {key} given twice')
+        case[key] = _parse_value(key, raw)
+    if not case:
+        raise ConfigError(f'--case {text}: no key=value pairs')
+    return case
+
+
+def expand_grid(grids=(), cases=None):
+    """
+    Return the list of cases (dicts of overrides) of a full grid and/or a list of cases.
+
+    ``grids`` is a sequence of ``(key, values)``; the cases are every combination of the
+    values (the first key varies slowest).  ``cases`` is a list of dicts or of
+    ``'k=v,k2=v2'`` strings; with a grid too, each listed case is combined with every grid
+    point.  Duplicate cases are dropped (first occurrence kept).  With neither, the single
+    case ``{}`` (the scenario as it is) is returned.
+    """
+    grids = [(str(k), list(v)) for k, v in (grids or ())]
+    keys = [k for k, _ in grids]
+    for key in keys:
+        if keys.count(key) > 1:
+            raise ConfigError(f'--grid {key}: given more than once')
+    for key, values in grids:
+        if not values:
+            raise ConfigError(f'--grid {key}: no values')
+    points = [dict(zip(keys, combo)) for combo in itertools.product(*[v for _, v in grids])]
+    listed = [parse_case(c) if isinstance(c, str) else dict(c) for c in (cases or ())]
+    out = []
+    for case in listed or [{}]:
+        for point in points:
+            both = sorted(set(case) & set(point))
+            if both:
+                raise ConfigError(f'--case and --grid both set {", ".join(both)}')
+            out.append({**case, **point})
+    unique, seen = [], set()
+    for case in out:
+        ident = json.dumps(_norm(case), sort_keys=True)
+        if ident not in seen:
+            seen.add(ident)
+            unique.append(case)
+    return unique
+
+
+# --- identities -----------------------------------------------------------------------------
+
+def _norm(value):
+    """Normalise a value for hashing: numbers as float, containers recursively."""
+    if value is None or isinstance(value, (bool, np.bool_, str)):
+        return bool(value) if isinstance(value, np.bool_) else value
+    if isinstance(value, (int, float, np.number)):
+        return float(value)
+    if isinstance(value, (list, tuple)):
+        return [_norm(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _norm(v) for k, v in value.items()}
+    return str(value)
+
+
+def scenario_ref(scenario):
+    """Return how workers should name ``scenario``: a shipped name, or an absolute path."""
+    p = Path(str(scenario))
+    if p.suffix in ('.yaml', '.yml') or p.exists():
+        return str(p.resolve())
+    return str(scenario)
+
+
+@functools.lru_cache(maxsize=1)
+def model_fingerprint():
+    """
+    Return a hash of the model's code and config, so a resumed sweep never reuses stale cases.
+
+    Covers ahbm_ros/model/*.py, the scenario files and the parameter files.
+    """
+    from ahbm_ros.model import params
+    digest = hashlib.sha1()
+    model_dir = Path(__file__).resolve().parents[1] / 'model'
+    config = params.config_dir()
+    files = sorted(model_dir.glob('*.py')) + sorted(config.glob('*.yaml')) + \
+        sorted(config.glob('*.csv')) + sorted((config / 'scenarios').glob('*.yaml'))
+    for path in files:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def case_id(scenario, sets, tag=''):
+    """
+    Return the stable id (12 hex digits) of a case: scenario, complete overrides and tag.
+
+    ``sets`` is a dict or a sequence of (key, value); later pairs win, as in
+    ``load_scenario``.  Numbers are compared as floats (``170`` and ``170.0`` are one case).
+    """
+    merged = {}
+    for key, value in (sets.items() if isinstance(sets, dict) else sets):
+        merged[str(key)] = value
+    doc = {'scenario': str(scenario), 'sets': _norm(merged), 'tag': str(tag),
+           'model': model_fingerprint()}
+    text = json.dumps(doc, sort_keys=True, allow_nan=True)
+    return hashlib.sha1(text.encode('utf-8')).hexdigest()[:12]
+
+
+def pairs(sets):
+    """Return ``sets`` (dict or pairs) as a list of (key, value) tuples."""
+    if not sets:
+        return []
+    if isinstance(sets, dict):
+        return list(sets.items())
+    return [tuple(p) for p in sets]
+
+
+# --- running ---------------------------------------------------------------------------------
+
+def summary_keys():
+    """Return the summary keys :func:`ahbm_ros.io.summary.summarize` produces, in order."""
+    from ahbm_ros.io.summary import summarize
+    try:
+        return list(summarize({'t_s': np.zeros(0)}, 0.0))
+    except Exception:  # pragma: no cover - summary of an empty run unsupported
+        return []
+
+
+def run_case(scenario, sets=(), extra=None):
+    """
+    Load ``scenario`` with the overrides ``sets``, run it and return its summary row.
+
+    The row holds ``status`` (``ok``, ``diverged`` or ``failed``), ``error`` (message or
+    ''), ``wall_s`` and every summary key; ``extra(columns)`` (a picklable callable, e.g.
+    a tuning score) may add keys computed from the timeseries.  Every exception is
+    caught and reported in the row, so one bad case never stops a sweep.
+    """
+    start = time.perf_counter()
+    row = {'status': 'ok', 'error': ''}
+    try:
+        from ahbm_ros.io.summary import summarize
+        from ahbm_ros.model import loop
+        from ahbm_ros.model.scenario import load_scenario
+        flat = load_scenario(scenario, pairs(sets))
+        result = loop.run(flat)
+        row.update(summarize(result.columns, result.pulse_onset_s))
+        if result.error:
+            row['status'], row['error'] = 'diverged', result.error
+        if extra is not None:
+            row.update(extra(result.columns))
+    except AhbmError as exc:
+        row['status'], row['error'] = 'failed', str(exc)
+    except Exception as exc:  # noqa: B902 - report any bug per case, keep the others
+        frames = traceback.extract_tb(exc.__traceback__)
+        where = f' (at {Path(frames[-1].filename).name}:{frames[-1].lineno})' if frames else ''
+        row['status'], row['error'] = 'failed', f'{type(exc).__name__}: {exc}{where}'
+    row['wall_s'] = time.perf_counter() - start
+    return row
+
+
+@contextlib.contextmanager
+def dask_client(scheduler=None, workers=None):
+    """
+    Yield a ``dask.distributed.Client``: to ``scheduler``, or to a new LocalCluster.
+
+    ``scheduler`` is an address (``tcp://host:8786``), an existing Client (used as is,
+    not closed), a :class:`SharedClient` (opened on first use, closed by its owner) or
+    None: then a LocalCluster of ``workers`` (default: all cores) single-threaded worker
+    processes is started and shut down afterwards.
+    """
+    from dask.distributed import Client, LocalCluster
+    if isinstance(scheduler, SharedClient):
+        yield scheduler.get(workers)
+        return
+    if scheduler is not None and not isinstance(scheduler, str):
+        yield scheduler
+        return
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout='20s')
+        except Exception as exc:  # noqa: B902 - OSError, TimeoutError, bad address...
+            raise AhbmError(f'--scheduler {scheduler}: cannot connect ({exc})') from exc
+        with client:
+            yield client
+        return
+    n = int(workers or local_cores())
+    if n < 1:
+        raise ConfigError(f'--workers: must be >= 1, got {workers!r}')
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=':0', silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+class SharedClient:
+    """
+    A Dask client shared by several :func:`run_sweep` calls, opened only when one needs it.
+
+    Pass it as ``scheduler``; use as a context manager (or call :meth:`close`).  A study
+    whose cases are all finished already never starts a cluster.
+    """
+
+    def __init__(self, scheduler=None, workers=None):
+        """Remember where to connect (address or None for a LocalCluster); connect nothing."""
+        self.scheduler = scheduler
+        self.workers = workers
+        self._stack = contextlib.ExitStack()
+        self._client = None
+
+    def get(self, n_cases=None):
+        """Return the client, opening it (at most ``workers`` local workers) if needed."""
+        if self._client is None:
+            n = int(self.workers or local_cores())
+            if n_cases:
+                n = min(n, int(n_cases))
+            self._client = self._stack.enter_context(dask_client(self.scheduler, n))
+        return self._client
+
+    def close(self):
+        """Close the client (and its local cluster) if it was opened."""
+        self._stack.close()
+        self._client = None
+
+    def __enter__(self):
+        """Return self."""
+        return self
+
+    def __exit__(self, *exc):
+        """Close the client."""
+        self.close()
+        return False
+
+
+def _load_case(path, cid):
+    """Return the saved record of case ``cid`` at ``path``, or None if absent or unusable."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            rec = json.load(f)
+    except (OSError, ValueError):
+        return None
+    if not isinstance(rec, dict) or rec.get('case_id') != cid or \
+            not isinstance(rec.get('row'), dict):
+        return None
+    return rec
+
+
+def _label(case):
+    """Return a short ``k=v, k2=v2`` label of a case."""
+    return ', '.join(f'{k}={v}' for k, v in case.items()) or '(scenario as is)'
+
+
+def _compute(client, ref, todo, extra, case_dir, done, progress, n_total, tag):
+    """Submit the cases ``todo`` to ``client``; fill ``done`` and save case files as they end."""
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+    futures = {}
+    for cid, case, full in todo:
+        fut = client.submit(run_case, ref, full, extra, key=f'ahbm-case-{cid}-{uuid.uuid4().hex}')
+        futures[fut] = (cid, case, full)
+    bar = tqdm(total=n_total, initial=n_total - len(todo), desc='sweep', unit='case',
+               disable=not progress, file=sys.stderr, dynamic_ncols=True)
+    try:
+        for fut in as_completed(list(futures)):
+            cid, case, full = futures[fut]
+            if fut.status == 'finished':
+                row = fut.result()
+                atomic_write_json(case_dir / f'{cid}.json', {
+                    'case_id': cid, 'scenario': ref, 'sets': [list(p) for p in full],
+                    'tag': tag, 'row': row})
+            else:
+                try:
+                    exc = fut.exception()
+                    msg = f'{type(exc).__name__}: {exc}'
+                except Exception as err:  # noqa: B902 - cancelled futures raise here
+                    msg = f'{type(err).__name__}: {err}'
+                row = {'status': 'lost', 'error': f'lost by the cluster: {msg}'}
+            done[cid] = row
+            fut.release()
+            bar.update(1)
+            if row.get('status') != 'ok' and progress:
+                bar.write(f'case {cid} ({_label(case)}): {row.get("status")}: '
+                          f'{row.get("error")}', file=sys.stderr)
+    finally:
+        bar.close()
+        pending = [f for f in futures if not f.done()]
+        if pending:
+            client.cancel(pending)
+
+
+def run_sweep(scenario, cases, out_dir, scheduler=None, workers=None, progress=True,
+              base_sets=(), metric=DEFAULT_METRIC, extra=None, tag='', retry_failed=False,
+              write_outputs=True):
+    """
+    Run every case of ``scenario`` on a Dask cluster, resumably; return one row per case.
+
+    ``cases`` is a list of dicts of overrides (see :func:`expand_grid`), applied after
+    ``base_sets`` (pairs or dict common to every case).  ``scheduler``/``workers``: see
+    :func:`dask_client`.  Finished cases found in ``out_dir/cases`` are not rerun.
+    Each returned row is ``{'case_id', <the case's keys>, 'status', 'error', 'wall_s',
+    <summary keys>, <extra keys>, 'cached'}`` (``cached``: loaded from a previous run).
+    With ``write_outputs``, ``out_dir/sweep.csv`` and ``out_dir/sweep.png`` (heat map or
+    lines of ``metric``) are written.  ``extra`` and ``tag``: see :func:`run_case` and
+    :func:`case_id` (a tag keeps cases scored differently apart).
+    """
+    out_dir = Path(out_dir)
+    case_dir = out_dir / CASE_DIR
+    ref = scenario_ref(scenario)
+    base = pairs(base_sets)
+    items, seen = [], set()
+    for case in cases:
+        case = dict(case)
+        full = dict(base)
+        full.update(case)
+        full = list(full.items())
+        cid = case_id(ref, full, tag)
+        if cid not in seen:
+            seen.add(cid)
+            items.append((cid, case, full))
+    done, cached = {}, set()
+    for cid, _case, _full in items:
+        rec = _load_case(case_dir / f'{cid}.json', cid)
+        if rec and not (retry_failed and rec['row'].get('status') != 'ok'):
+            done[cid] = rec['row']
+            cached.add(cid)
+    todo = [it for it in items if it[0] not in done]
+    if todo:
+        case_dir.mkdir(parents=True, exist_ok=True)
+        n_local = min(int(workers or local_cores()), len(todo))
+        with dask_client(scheduler, n_local) as client:
+            _compute(client, ref, todo, extra, case_dir, done, progress, len(items), tag)
+    rows = []
+    for cid, case, _full in items:
+        row = {'case_id': cid, **case}
+        row.update(done.get(cid, {'status': 'lost', 'error': 'not run'}))
+        row['cached'] = cid in cached
+        rows.append(row)
+    if write_outputs:
+        keys = swept_keys(rows, cases=[it[1] for it in items])
+        write_sweep_csv(rows, keys, out_dir / CSV_NAME)
+        title = f'ahbm sweep {Path(str(scenario)).stem}'
+        plot_sweep(rows, keys, metric, out_dir / PNG_NAME, title=title)
+    return rows
+
+
+# --- outputs ---------------------------------------------------------------------------------
+
+def swept_keys(rows, cases=None):
+    """Return the swept keys: the union of the cases' keys (or rows' set keys), in order."""
+    fixed = set(FIRST_COLUMNS) | set(STATUS_COLUMNS) | set(summary_keys()) | {'cached'}
+    keys = []
+    for case in cases if cases is not None else rows:
+        for key in case:
+            if key not in keys and (cases is not None or key not in fixed):
+                keys.append(key)
+    return keys
+
+
+def format_cell(value):
+    """Format one CSV cell: '' for None, repr for floats, true/false for booleans."""
+    if value is None:
+        return ''
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    return str(value)
+
+
+def csv_columns(rows, keys):
+    """Return the CSV column order: case_id, swept keys, status columns, then the rest."""
+    cols = list(FIRST_COLUMNS) + list(keys) + list(STATUS_COLUMNS)
+    extra = []
+    for key in summary_keys():
+        if key not in cols:
+            cols.append(key)
+    for row in rows:
+        for key in row:
+            if key not in cols and key not in extra and key != 'cached':
+                extra.append(key)
+    return cols + extra
+
+
+def write_sweep_csv(rows, keys, path):
+    """Write ``rows`` as a CSV (one line per case) atomically; return the Path."""
+    cols = csv_columns(rows, keys)
+    with atomic_open(path, 'w', newline='') as f:
+        writer = csv.writer(f, lineterminator='\n')
+        writer.writerow(cols)
+        for row in rows:
+            writer.writerow([format_cell(row.get(c)) for c in cols])
+    return Path(path)
+
+
+def read_sweep_csv(path):
+    """Read a sweep CSV back as a list of dicts of strings (empty cells as '')."""
+    with open(path, encoding='utf-8', newline='') as f:
+        return list(csv.DictReader(f))
+
+
+def _number(value):
+    """Return ``value`` as a float (NaN if missing or not a number)."""
+    if value is None or isinstance(value, (bool, np.bool_)):
+        return math.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _is_number(value):
+    """Return True for real numbers that are not booleans."""
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, (bool, np.bool_))
+
+
+def format_value(value):
+    """Format a swept value for an axis label."""
+    if isinstance(value, float):
+        return f'{value:.4g}'
+    return str(value)
+
+
+def grid_layout(rows, keys):
+    """
+    Return the distinct values of each key if ``rows`` form a complete grid, else None.
+
+    Numeric values are sorted; others keep their first-seen order.
+    """
+    if not keys or not rows:
+        return None
+    levels = []
+    for key in keys:
+        vals = []
+        for row in rows:
+            if key not in row:
+                return None
+            if not any(_norm(row[key]) == _norm(v) for v in vals):
+                vals.append(row[key])
+        if all(_is_number(v) for v in vals):
+            vals = sorted(vals, key=float)
+        levels.append(vals)
+    combos = {json.dumps(_norm([row[k] for k in keys])) for row in rows}
+    if len(combos) != len(rows) or len(rows) != math.prod(len(v) for v in levels):
+        return None
+    return levels
+
+
+def _index(levels, value):
+    """Return the position of ``value`` in ``levels`` (compared like case ids)."""
+    target = _norm(value)
+    return next(i for i, v in enumerate(levels) if _norm(v) == target)
+
+
+def _heat_map(fig, ax, rows, keys, levels, metric):
+    """Draw a heat map of ``metric`` over a two-key grid, values written in the cells."""
+    nx, ny = len(levels[0]), len(levels[1])
+    z = np.full((ny, nx), np.nan)
+    status = np.full((ny, nx), '', dtype=object)
+    for row in rows:
+        i, j = _index(levels[0], row[keys[0]]), _index(levels[1], row[keys[1]])
+        z[j, i] = _number(row.get(metric))
+        status[j, i] = row.get('status', '')
+    import matplotlib
+    cmap = matplotlib.colormaps['viridis'].with_extremes(bad='lightgrey')
+    im = ax.imshow(np.ma.masked_invalid(z), origin='lower', aspect='auto', cmap=cmap)
+    fig.colorbar(im, ax=ax, label=metric)
+    finite = z[np.isfinite(z)]
+    lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+    for j in range(ny):
+        for i in range(nx):
+            v = z[j, i]
+            if np.isfinite(v):
+                dark = hi > lo and (v - lo) / (hi - lo) < 0.5
+                text = f'{v:.4g}' + ('' if status[j, i] == 'ok' else f'\n{status[j, i]}')
+                ax.text(i, j, text, ha='center', va='center', fontsize=8,
+                        color='white' if dark else 'black')
+            else:
+                ax.text(i, j, status[j, i] or 'n/a', ha='center', va='center', fontsize=8,
+                        color='darkred')
+    ax.set_xticks(range(nx), [format_value(v) for v in levels[0]])
+    ax.set_yticks(range(ny), [format_value(v) for v in levels[1]])
+    ax.set_xlabel(keys[0])
+    ax.set_ylabel(keys[1])
+
+
+def _lines(ax, rows, keys, levels, metric):
+    """Draw ``metric`` against the first key, one line per combination of the others."""
+    numeric = all(_is_number(v) for v in levels[0])
+    xs = [float(v) for v in levels[0]] if numeric else list(range(len(levels[0])))
+    others = list(itertools.product(*levels[1:]))
+    for combo in others:
+        y = np.full(len(xs), np.nan)
+        for row in rows:
+            if all(_norm(row[k]) == _norm(v) for k, v in zip(keys[1:], combo)):
+                y[_index(levels[0], row[keys[0]])] = _number(row.get(metric))
+        label = ', '.join(f'{k.rsplit(".", 1)[-1]}={format_value(v)}'
+                          for k, v in zip(keys[1:], combo))
+        ax.plot(xs, y, 'o-', label=label or None)
+    if not numeric:
+        ax.set_xticks(xs, [format_value(v) for v in levels[0]])
+    ax.set_xlabel(keys[0])
+    ax.set_ylabel(metric)
+    if len(others) > 1:
+        ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+
+
+def _by_case(ax, rows, keys, metric):
+    """Draw ``metric`` against the case number, cases labelled by their values."""
+    x = np.arange(len(rows))
+    y = np.array([_number(r.get(metric)) for r in rows])
+    ax.plot(x, y, 'o-')
+    bad = [i for i, r in enumerate(rows) if r.get('status') != 'ok']
+    if bad:
+        ax.plot(x[bad], np.where(np.isfinite(y[bad]), y[bad], np.nanmin(y) if
+                np.isfinite(y).any() else 0.0), 'x', color='red', label='failed / diverged')
+        ax.legend(fontsize=7)
+    labels = [', '.join(f'{k.rsplit(".", 1)[-1]}={format_value(r.get(k))}' for k in keys if k in r)
+              for r in rows]
+    if len(rows) <= 40:
+        ax.set_xticks(x, labels or [str(i) for i in x], rotation=60, ha='right', fontsize=7)
+    ax.set_xlabel('case')
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+
+
+def plot_sweep(rows, keys, metric=DEFAULT_METRIC, path=None, title=''):
+    """
+    Plot ``metric`` over the cases and write the PNG atomically to ``path``; return the Path.
+
+    A complete two-key grid is a heat map with the values written in the cells (grey:
+    no value, with the case's status); a complete grid of one key (or of three and more,
+    up to 12 lines) is drawn as lines against the first key; anything else against the
+    case number.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    from matplotlib.figure import Figure
+    levels = grid_layout(rows, keys)
+    fig = Figure(figsize=(8, 6), dpi=100)
+    ax = fig.add_subplot(1, 1, 1)
+    if levels is not None and len(keys) == 2:
+        _heat_map(fig, ax, rows, keys, levels, metric)
+    elif levels is not None and math.prod(len(v) for v in levels[1:]) <= MAX_LINES:
+        _lines(ax, rows, keys, levels, metric)
+    else:
+        _by_case(ax, rows, keys, metric)
+    n_bad = sum(r.get('status') != 'ok' for r in rows)
+    note = f' ({n_bad} of {len(rows)} cases not ok)' if n_bad else ''
+    ax.set_title(f'{title or "ahbm sweep"}: {metric}{note}', fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format='png')
+    return atomic_write_bytes(path, buf.getvalue())
