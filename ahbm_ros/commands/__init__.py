@@ -87,6 +87,29 @@ def run_with_progress(flat, vehicle=None, label='', quiet=False):
         return loop.run(flat, vehicle=vehicle, progress=progress)
 
 
+def add_study_options(parser, what, default_out):
+    """Add the options sweep and tune share: --set, --out, the Dask cluster, --quiet."""
+    parser.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
+                        help=f'override a scenario key in every {what} (repeatable)')
+    parser.add_argument('--out', metavar='DIR', default=default_out,
+                        help=f'output folder (default {default_out}); finished runs in '
+                             'DIR/cases are reused')
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='Dask scheduler address (tcp://host:8786); default: a local '
+                             'cluster')
+    parser.add_argument('--workers', type=int, metavar='N',
+                        help='local worker processes (default: one per core)')
+    parser.add_argument('-q', '--quiet', action='store_true',
+                        help='no progress bar (errors and the result still print)')
+
+
+def check_workers(args):
+    """Raise ConfigError on a --workers value below 1."""
+    from ahbm_ros.errors import ConfigError
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f'--workers: must be >= 1, got {args.workers}')
+
+
 def add_input_options(parser):
     """Add the options every simulating command shares: --set, --params, vehicle data."""
     parser.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',

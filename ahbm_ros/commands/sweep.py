@@ -4,6 +4,8 @@ from pathlib import Path
 import sys
 import time
 
+from ahbm_ros.commands import add_study_options, check_workers
+
 DESCRIPTION = """\
 Parameter study: run one scenario for every combination of the --grid values
 (full factorial) and/or every --case, in parallel, and tabulate the summaries.
@@ -53,21 +55,11 @@ def register(subparsers):
                    help='values of one key; the cases are every combination (repeatable)')
     p.add_argument('--case', dest='cases', action='append', default=[], metavar="'K=V,K2=V2'",
                    help='one case of a list of cases (repeatable)')
-    p.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key in every case (repeatable)')
     p.add_argument('--metric', default='head_forward_peak_mm', metavar='KEY',
                    help='summary key drawn in sweep.png (default head_forward_peak_mm)')
-    p.add_argument('--out', metavar='DIR', default='out/sweep',
-                   help='output folder (default out/sweep); finished cases in DIR/cases are '
-                        'reused')
-    p.add_argument('--scheduler', metavar='ADDRESS',
-                   help='Dask scheduler address (tcp://host:8786); default: a local cluster')
-    p.add_argument('--workers', type=int, metavar='N',
-                   help='local worker processes (default: one per core)')
     p.add_argument('--retry-failed', action='store_true',
                    help='rerun saved cases whose status is not ok')
-    p.add_argument('-q', '--quiet', action='store_true',
-                   help='no progress bar and no case table (errors still print)')
+    add_study_options(p, 'case', 'out/sweep')
     p.set_defaults(func=main)
 
 
@@ -121,8 +113,7 @@ def main(args):
     if args.metric not in sweep.summary_keys() + ['wall_s']:
         raise ConfigError(f'--metric {args.metric}: not a summary key; choose one of '
                           f'{", ".join(sweep.summary_keys())}')
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f'--workers: must be >= 1, got {args.workers}')
+    check_workers(args)
     out = Path(args.out)
     start = time.perf_counter()
     rows = sweep.run_sweep(args.scenario, cases, out, scheduler=args.scheduler,

@@ -3,6 +3,8 @@ import argparse
 import math
 from pathlib import Path
 
+from ahbm_ros.commands import add_study_options, check_workers
+
 DESCRIPTION = """\
 Fit Table A1 controller gains the way Paper V did: sample the gain space with a
 Latin hypercube (--samples, default 144), run SCENARIO with every sample (in
@@ -73,17 +75,7 @@ def register(subparsers):
     p.add_argument('--sd-floor', type=float, metavar='X',
                    help='floor added to the target sd, in column units (default 5 %% of '
                         'max |mean|)')
-    p.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',
-                   help='override a scenario key in every run (repeatable)')
-    p.add_argument('--out', metavar='DIR', default='out/tune',
-                   help='output folder (default out/tune); finished runs in DIR/cases are '
-                        'reused')
-    p.add_argument('--scheduler', metavar='ADDRESS',
-                   help='Dask scheduler address (tcp://host:8786); default: a local cluster')
-    p.add_argument('--workers', type=int, metavar='N',
-                   help='local worker processes (default: one per core)')
-    p.add_argument('-q', '--quiet', action='store_true',
-                   help='no progress bar (the result still prints)')
+    add_study_options(p, 'run', 'out/tune')
     p.set_defaults(func=main)
 
 
@@ -94,12 +86,10 @@ def _fmt(value):
 
 def main(args):
     """Tune the gains, write the outputs, print the result; return the exit status."""
-    from ahbm_ros.errors import ConfigError
     from ahbm_ros.model.scenario import parse_set
     from ahbm_ros.studies import tune
 
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f'--workers: must be >= 1, got {args.workers}')
+    check_workers(args)
     sets = [parse_set(s) for s in args.sets]
     out = Path(args.out)
     report = tune.tune(args.scenario, args.target, out, gains=args.gains, bounds=args.bounds,

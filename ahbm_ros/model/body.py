@@ -104,6 +104,20 @@ def forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc, 
 
 
 @njit
+def kinematics(tree, q, qd):
+    """Allocate and fill (phi, omega, origin, origin_vel, origin_acc, cs) at (q, qd)."""
+    n = tree.parent.size
+    phi = np.empty(n)
+    omega = np.empty(n)
+    origin = np.empty((n, 2))
+    origin_vel = np.empty((n, 2))
+    origin_acc = np.empty((n, 2))
+    cs = np.empty((n, 2))
+    forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc, cs)
+    return phi, omega, origin, origin_vel, origin_acc, cs
+
+
+@njit
 def point_state(tree, cs, omega, origin, origin_vel, body, lx, lz):
     """Vehicle-frame position and velocity of a point fixed in a body (body -1: vehicle)."""
     if body < 0:

@@ -15,8 +15,7 @@ import numpy as np
 from ahbm_ros.model._jit import njit
 from ahbm_ros.model.activation import activation_step
 from ahbm_ros.model.angles import included_angle_rad, segment_angle_rad
-from ahbm_ros.model.body import (forward_kinematics, mass_matrix_and_bias, rotate_cs,
-                                 solve_spd)
+from ahbm_ros.model.body import kinematics, mass_matrix_and_bias, rotate_cs, solve_spd
 from ahbm_ros.model.muscle import hill_force_into
 from ahbm_ros.model.recruitment import recruit
 from ahbm_ros.model.restraints import (belt_forces, belt_geometry, contact_forces, grip_forces,
@@ -97,13 +96,7 @@ def dynamics(occ, q, qd, anchors, spool, n_a, accel_x, pretension_n, dt, qdd, di
     tree = occ.tree
     n = tree.parent.size
     nq = n + 2
-    phi = np.empty(n)
-    omega = np.empty(n)
-    origin = np.empty((n, 2))
-    origin_vel = np.empty((n, 2))
-    origin_acc = np.empty((n, 2))
-    cs = np.empty((n, 2))
-    forward_kinematics(tree, q, qd, phi, omega, origin, origin_vel, origin_acc, cs)
+    _phi, omega, origin, origin_vel, origin_acc, cs = kinematics(tree, q, qd)
     mass = np.empty((nq, nq))
     bias = np.empty(nq)
     com = np.empty((n, 2))
@@ -203,15 +196,7 @@ def observe(occ, st, angle_ref, landmarks, angles, rates):
     and Eq. A8 (elbows: angle between the humerus and forearm axes).  With a
     reference of NaN the raw angles are returned.
     """
-    tree = occ.tree
-    n = tree.parent.size
-    phi = np.empty(n)
-    omega = np.empty(n)
-    origin = np.empty((n, 2))
-    origin_vel = np.empty((n, 2))
-    origin_acc = np.empty((n, 2))
-    cs = np.empty((n, 2))
-    forward_kinematics(tree, st.q, st.qd, phi, omega, origin, origin_vel, origin_acc, cs)
+    _phi, omega, origin, _vel, _acc, cs = kinematics(occ.tree, st.q, st.qd)
     sen = occ.sensors
     for i in range(sen.landmark_body.size):
         b = sen.landmark_body[i]
