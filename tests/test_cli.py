@@ -16,7 +16,8 @@ from ahbm_ros.model import scenario
 
 NAME = 'aeb_driver_standard'
 # Short event with the braking inside it; the numbers it gives are never hard-coded here.
-SHORT = ('sim.end_s=0.4', 'sim.settle_s=0.2', 'pulse.onset_s=0.1')
+SHORT = ('sim.end_s=0.4', 'sim.settle_s=0.2', 'pulse.onset_s=0.1',
+         'belt.pretension.trigger_s=-0.05')
 SETS = [a for s in SHORT for a in ('--set', s)]
 RUN_FILES = ('timeseries.csv', 'summary.json', 'plots.png', 'report.md', 'report.html')
 PEAK_KEYS = ('head_forward_peak_mm', 't1_forward_peak_mm', 'sternum_forward_peak_mm',

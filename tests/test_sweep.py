@@ -9,9 +9,10 @@ from ahbm_ros.errors import ConfigError
 from ahbm_ros.studies import sweep
 
 SCENARIO = 'aeb_passenger_standard'
-# A short event (0.4 s after 0.2 s of settling) with the pulse starting at 0.05 s.
+# A short event (0.4 s after 0.2 s of settling) with the pulse starting at 0.05 s (and any
+# pre-tension triggered inside the event).
 SHORT = [('sim.end_s', 0.4), ('sim.settle_s', 0.2), ('pulse.onset_s', 0.05),
-         ('pulse.ramp_s', 0.1), ('pulse.duration_s', 0.6)]
+         ('pulse.ramp_s', 0.1), ('pulse.duration_s', 0.6), ('belt.pretension.trigger_s', -0.05)]
 FORCE = 'belt.pretension.force_n'
 TRIGGER = 'belt.pretension.trigger_s'
 PLATEAU = 'pulse.plateau_mps2'

@@ -47,7 +47,8 @@ def config_dir():
     Return the directory holding ahbm_control.yaml and ahbm_muscles.csv.
 
     Looked up in order: the AHBM_CONFIG_DIR environment variable; the source
-    tree's config/ next to the package; ``sys.prefix/share/ahbm_ros/config``;
+    tree's config/ next to the package; the install prefix's
+    ``share/ahbm_ros/config`` (pip venv or colcon install); ``sys.prefix``'s;
     the ament index share directory of ahbm_ros.
     """
     env = os.environ.get('AHBM_CONFIG_DIR')
@@ -56,12 +57,17 @@ def config_dir():
         if not path.is_dir():
             raise ConfigError(f'AHBM_CONFIG_DIR: not a directory, got {env!r}')
         return path
-    repo = Path(__file__).resolve().parents[2] / 'config'
+    here = Path(__file__).resolve()
+    repo = here.parents[2] / 'config'
     if (repo / CONTROL_FILE).is_file():
         return repo
-    prefix = Path(sys.prefix) / 'share' / 'ahbm_ros' / 'config'
-    if (prefix / CONTROL_FILE).is_file():
-        return prefix
+    # Installed: <prefix>/lib/pythonX.Y/site-packages/ahbm_ros/model/params.py, with the
+    # data in <prefix>/share/ahbm_ros (pip venv and colcon install alike).
+    prefix = here.parents[5] / 'share' / 'ahbm_ros' / 'config' if len(here.parents) > 5 \
+        else Path(sys.prefix) / 'share' / 'ahbm_ros' / 'config'
+    for candidate in (prefix, Path(sys.prefix) / 'share' / 'ahbm_ros' / 'config'):
+        if (candidate / CONTROL_FILE).is_file():
+            return candidate
     try:
         from ament_index_python.packages import get_package_share_directory
         share = Path(get_package_share_directory('ahbm_ros')) / 'config'

@@ -5,17 +5,22 @@ A scenario is a YAML mapping of the keys in :data:`SCHEMA` (dotted paths), plus
 two free-form override sections checked against their own files:
 ``plant.<path>`` overrides config/plant.yaml and ``controllers.<type>.<field>``
 overrides Table A1 (config/ahbm_control.yaml).  Every error names the file,
-the key and the bad value, and unknown keys list the valid ones.
+the key and the bad value, and unknown keys list the valid ones.  Beyond the
+schema (model/scenario_checks.py): duplicate or non-finite values, plant
+overrides outside their physical bounds, a control period that does not divide
+every neural delay and a pre-tension triggered before event time 0 are errors.
 """
 import copy
+import datetime
 import difflib
 import math
+import numbers
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ahbm_ros.errors import ConfigError
+from ahbm_ros.model import scenario_checks as checks
 from ahbm_ros.model.params import CONTROLLERS, config_dir
 
 # key: (type, default, lo, hi, help). Ranges are inclusive; None = unbounded.
@@ -49,12 +54,15 @@ OVERRIDE_SECTIONS = ('plant', 'controllers')
 G_MPS2 = 9.81
 
 
-def _flatten(doc, prefix=''):
-    out = {}
+def _flatten(doc, prefix='', source='scenario', out=None):
+    """Flatten nested mappings into dotted keys; a key given twice is an error."""
+    out = {} if out is None else out
     for key, value in doc.items():
         path = f'{prefix}{key}'
         if isinstance(value, dict) and path not in SCHEMA:
-            out.update(_flatten(value, path + '.'))
+            _flatten(value, path + '.', source, out)
+        elif path in out:
+            raise ConfigError(f'{source}: {path}: given twice (as {path} and nested)')
         else:
             out[path] = value
     return out
@@ -83,16 +91,17 @@ def coerce(source, key, value):
         if isinstance(lo, tuple) and value not in lo:
             raise ConfigError(f'{source}: {key}: must be one of {", ".join(lo)}, got {value!r}')
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    num = checks.to_float(value)
+    if num is None:
         raise ConfigError(f'{source}: {key}: must be a number, got {value!r}')
-    if kind is int and (isinstance(value, float) and not value.is_integer()):
+    if kind is int and not isinstance(value, numbers.Integral) and not num.is_integer():
         raise ConfigError(f'{source}: {key}: must be an integer, got {value!r}')
-    value = kind(value)
-    if not math.isfinite(value):
+    if isinstance(value, float) and not math.isfinite(num):
         raise ConfigError(f'{source}: {key}: must be finite, got {value!r}')
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        raise ConfigError(f'{source}: {key}: must be in [{lo}, {hi}], got {value!r}')
-    return value
+    if (lo is not None and num < lo) or (hi is not None and num > hi):
+        raise ConfigError(f'{source}: {key}: must be in [{lo}, {hi}], got '
+                          f'{checks.show(value)}')
+    return kind(value)
 
 
 def parse_set(text):
@@ -102,9 +111,13 @@ def parse_set(text):
     key, raw = text.split('=', 1)
     key = key.strip()
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError:
-        value = raw
+        value = checks.load_yaml(raw, f'--set {key}') if raw.strip() else None
+    except ConfigError as exc:
+        if 'duplicate key' in str(exc) or 'nested too deeply' in str(exc):
+            raise
+        value = raw                  # not YAML: the text itself (a string value)
+    if isinstance(value, (datetime.date, bytes, set, tuple)):
+        value = raw.strip()          # YAML dates, !!binary...: keep the text
     if value is None:
         raise ConfigError(f'--set {key}: empty value')
     return key, value
@@ -116,15 +129,22 @@ def _check_override(source, key, value, base):
     parts = key.split('.')[1:]
     for i, part in enumerate(parts):
         if not isinstance(node, dict) or part not in node:
-            valid = ', '.join(sorted(node)) if isinstance(node, dict) else '(a leaf)'
+            valid = ', '.join(sorted(map(str, node))) if isinstance(node, dict) else '(a leaf)'
             raise ConfigError(f'{source}: {key}: unknown key {part!r}; valid here: {valid}')
         node = node[part]
-    if isinstance(node, (list, dict)) != isinstance(value, (list, dict)):
+    if isinstance(node, dict):
+        raise ConfigError(f'{source}: {key}: is a section, got {value!r}; set one of its '
+                          f'fields: {", ".join(sorted(map(str, node)))}')
+    if isinstance(node, list) != isinstance(value, list):
         raise ConfigError(f'{source}: {key}: must be a {type(node).__name__}, got {value!r}')
     if isinstance(node, (int, float)) and not isinstance(node, bool):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                not math.isfinite(value):
-            raise ConfigError(f'{source}: {key}: must be a finite number, got {value!r}')
+        if not checks.finite(value):
+            raise ConfigError(f'{source}: {key}: must be a finite number, got '
+                              f'{checks.show(value)}')
+    elif isinstance(node, str) and not isinstance(value, str):
+        raise ConfigError(f'{source}: {key}: must be a string, got {value!r}')
+    if key.startswith('controllers.'):
+        checks.check_control_override(source, key, value)
 
 
 def resolve(doc, sets=(), source='scenario', bases=None):
@@ -134,8 +154,14 @@ def resolve(doc, sets=(), source='scenario', bases=None):
                           f'{type(doc).__name__}')
     bases = bases or load_bases()
     flat = {k: v[1] for k, v in SCHEMA.items()}
-    items = [(source, k, v) for k, v in _flatten(doc).items()]
-    items += [('--set', k, v) for k, v in sets]
+    origin = {}
+    items = [(source, k, v) for k, v in _flatten(doc, source=source).items()]
+    for pair in sets:   # (key, value) or (source, key, value), e.g. from a params file
+        src, key, value = pair if len(pair) == 3 else ('--set', *pair)
+        if isinstance(value, dict) and str(key).split('.')[0] in OVERRIDE_SECTIONS:
+            items += [(src, k, v) for k, v in _flatten(value, f'{key}.', src).items()]
+        else:
+            items.append((src, str(key), value))
     for src, key, value in items:
         section = key.split('.')[0]
         if section in OVERRIDE_SECTIONS:
@@ -145,6 +171,13 @@ def resolve(doc, sets=(), source='scenario', bases=None):
             flat[key] = coerce(src, key, value)
         else:
             _unknown(src, key)
+        origin[key] = src
+    _check_model(flat, bases, origin, source)
+    return flat
+
+
+def _check_model(flat, bases, origin, source):
+    """Check the cross-key constraints and the overridden plant and control files."""
     period = flat['control.period_s']
     if flat['pulse.duration_s'] and flat['pulse.duration_s'] < flat['pulse.ramp_s'] + \
             flat['pulse.release_s']:
@@ -153,28 +186,43 @@ def resolve(doc, sets=(), source='scenario', bases=None):
     if abs(round(flat['sim.end_s'] / period) * period - flat['sim.end_s']) > 1e-9:
         raise ConfigError(f'{source}: sim.end_s: must be a whole number of control periods '
                           f'({period} s), got {flat["sim.end_s"]!r}')
-    return flat
+    checks.check_pretension(flat, origin, source)
+    checks.check_plant(apply_overrides(bases['plant'], flat, 'plant'),
+                       config_dir() / 'plant.yaml', origin)
+    checks.check_control(flat, apply_overrides(bases['controllers'], flat, 'controllers'),
+                         origin, source)
 
 
 def load_bases():
     """Load the files the override sections apply to: {'plant': ..., 'controllers': ...}."""
     from ahbm_ros.model.params import CONTROL_FILE
-    with open(config_dir() / 'plant.yaml', encoding='utf-8') as f:
-        plant = yaml.safe_load(f)
-    with open(config_dir() / CONTROL_FILE, encoding='utf-8') as f:
-        control = yaml.safe_load(f)
-    return {'plant': plant, 'controllers': control['controllers']}
+    out = {}
+    for name, section in (('plant.yaml', None), (CONTROL_FILE, 'controllers')):
+        path = config_dir() / name
+        doc = checks.read_yaml(path)
+        if not isinstance(doc, dict):
+            raise ConfigError(f'{path}: <top level>: must be a mapping, got {doc!r}')
+        if section is not None:
+            if not isinstance(doc.get(section), dict):
+                raise ConfigError(f'{path}: {section}: missing field or not a mapping')
+            doc = doc[section]
+        out[section or 'plant'] = doc
+    return out
 
 
 def find_scenario(name_or_path):
     """Path of a scenario: a YAML path, or a name under config/scenarios/."""
     p = Path(name_or_path)
-    if p.suffix in ('.yaml', '.yml') or p.exists():
-        if not p.is_file():
-            raise ConfigError(f'{p}: scenario file not found')
-        return p
-    p = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
-    if not p.is_file():
+    try:
+        if p.suffix in ('.yaml', '.yml') or p.exists():
+            if not p.is_file():
+                raise ConfigError(f'{p}: scenario file not found')
+            return p
+        p = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
+        found = p.is_file()
+    except OSError as exc:   # e.g. a name too long for the file system
+        raise ConfigError(f'scenario {name_or_path!r}: {exc.strerror or exc}') from None
+    if not found:
         names = ', '.join(list_scenarios())
         raise ConfigError(f'scenario {name_or_path!r}: not found; available: {names}')
     return p
@@ -188,15 +236,7 @@ def list_scenarios():
 def load_scenario(name_or_path, sets=()):
     """Load, merge ``--set`` pairs and validate a scenario; return the flat dict."""
     path = find_scenario(name_or_path)
-    try:
-        text = path.read_text(encoding='utf-8')
-        doc = yaml.safe_load(text)
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f'{path}: not a UTF-8 text file ({exc.reason})') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: YAML syntax error: {exc}') from exc
-    if doc is None:
-        raise ConfigError(f'{path}: empty scenario file')
+    doc = checks.read_yaml(path, 'scenario file')
     flat = resolve(doc, sets, source=str(path))
     if flat['name'] == 'unnamed':
         flat['name'] = path.stem

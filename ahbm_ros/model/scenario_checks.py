@@ -1,0 +1,307 @@
+"""
+Scenario checks beyond the schema: strict YAML, plant bounds, control period, pre-tension.
+
+Used by :mod:`ahbm_ros.model.scenario`.  Every check raises :class:`ConfigError` naming
+where the bad value came from (the scenario file, ``--set`` or the config file), the
+dotted key and the value:
+
+- :func:`read_yaml` / :func:`load_yaml`: YAML text with duplicate keys, binary content,
+  syntax errors or excessive nesting is an error naming the file (and the key and line);
+- :func:`check_plant`: config/plant.yaml with the scenario's ``plant.*`` overrides has
+  every field occupant.py reads, of the right shape (number, 2-vector, list of points,
+  string), finite, and within its physical bound (stiffness, damping and friction >= 0;
+  masses, lengths, inertias, moment arms and time constants > 0; fractions in [0, 1];
+  range-of-motion stops increasing);
+- :func:`check_control`: Table A1 with the ``controllers.*`` overrides loads through
+  :func:`ahbm_ros.model.params.load_control_params` and the control period divides every
+  neural delay ``t_de``;
+- :func:`check_pretension`: a pre-tension command never starts before event time 0.
+"""
+import math
+import numbers
+from pathlib import Path
+
+import yaml
+
+from ahbm_ros.errors import ConfigError
+from ahbm_ros.model import params as P
+
+_MERGE_TAG = 'tag:yaml.org,2002:merge'
+
+
+class _DuplicateKey(Exception):
+    """A mapping of a YAML document repeats a key."""
+
+    def __init__(self, key, line):
+        """Store the repeated key and its 1-based line."""
+        super().__init__(key, line)
+        self.key, self.line = key, line
+
+
+class StrictLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses duplicate mapping keys instead of keeping the last."""
+
+    def construct_mapping(self, node, deep=False):
+        """Construct a mapping, raising _DuplicateKey on a repeated key."""
+        seen = set()
+        if isinstance(node, yaml.MappingNode):
+            for key_node, _value in node.value:
+                if key_node.tag == _MERGE_TAG:
+                    continue
+                key = self.construct_object(key_node, deep=deep)
+                try:
+                    duplicate = key in seen
+                except TypeError:   # unhashable: SafeConstructor reports it
+                    continue
+                if duplicate:
+                    raise _DuplicateKey(key, key_node.start_mark.line + 1)
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml(text, source):
+    """Parse YAML ``text`` strictly; raise ConfigError naming ``source`` on any problem."""
+    if '\x00' in text:
+        raise ConfigError(f'{source}: a binary file (NUL bytes), not YAML text')
+    try:
+        return yaml.load(text, Loader=StrictLoader)   # noqa: S506 - a SafeLoader subclass
+    except _DuplicateKey as exc:
+        raise ConfigError(f'{source}: {exc.key}: duplicate key (line {exc.line})') from None
+    except yaml.YAMLError as exc:
+        detail = ' '.join(str(exc).split())
+        raise ConfigError(f'{source}: YAML syntax error: {detail}') from exc
+    except RecursionError:
+        raise ConfigError(f'{source}: YAML nested too deeply') from None
+    except (ValueError, TypeError, OverflowError) as exc:   # e.g. !!timestamp 2001-13-45
+        raise ConfigError(f'{source}: bad YAML value: {exc}') from exc
+
+
+def read_yaml(path, what='file'):
+    """Read a YAML file strictly; raise ConfigError naming it if unreadable, binary or empty."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not a UTF-8 text file ({exc.reason} at byte '
+                          f'{exc.start}); is it binary?') from None
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read {what}: {exc.strerror or exc}') from None
+    doc = load_yaml(text, path)
+    if doc is None:
+        raise ConfigError(f'{path}: empty {what}')
+    return doc
+
+
+def to_float(value):
+    """Return a real number (not bool) as float (huge ints become +-inf), else None."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+    except (TypeError, ValueError):
+        return None
+
+
+def show(value, limit=60):
+    """Return ``repr(value)``, shortened to about ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else f'{text[:limit - 20]}...{text[-12:]} ' \
+        f'({len(text)} characters)'
+
+
+def finite(value):
+    """Return whether ``value`` is a finite real number (not bool)."""
+    f = to_float(value)
+    return f is not None and math.isfinite(f)
+
+
+# ------------------------------------------------------------------ plant.yaml
+
+
+def _expand(spec):
+    """Expand 'a.{b,c}.d' into ['a.b.d', 'a.c.d']."""
+    head, brace, rest = spec.partition('{')
+    if not brace:
+        return [spec]
+    alts, _, tail = rest.partition('}')
+    return [p for alt in alts.split(',') for p in _expand(f'{head}{alt.strip()}{tail}')]
+
+
+# Fields occupant.py reads (segments are checked by _check_segment).
+PLANT_REQUIRED = tuple(p for spec in (
+    'body_mass_kg',
+    'geometry.{lumbar_joint_in_pelvis, thigh_axis_deg, pelvis_com, torso_com_offset_x_m, '
+    't1_in_torso, shoulder_in_torso, sternum_in_torso, clavicle_in_torso, '
+    'pelvis_belt_in_pelvis, head_com_in_head, grip_in_forearm_m}',
+    'posture.{driver, passenger}.{torso, neck, head, hand_target}',
+    'joints.{lumbar, lower_neck, upper_neck, shoulder, elbow}.{k_lin, k_cubic, damping, rom, '
+    'k_stop}',
+    'muscle_groups.{head, cervical, lumbar, shoulder, elbow}.{flexor, extensor}.{code, '
+    'moment_arm_m, fibre_length_m}',
+    'seat.pan.{angle_deg, points_in_pelvis, initial_gap_m, k_n, c_n, k_t, c_t, mu}',
+    'seat.back.{recline_deg, points_in_torso, initial_gap_m, k_n, c_n, k_t, c_t, mu}',
+    'hands.driver_wheel_grip.{k, c}', 'hands.passenger_thigh.{k_n, c_n, k_t, c_t, mu}',
+    'knee_support.{k, c}',
+    'belt.{d_ring, buckle, outboard_anchor, stiffness_n, damping_ns_per_m, comfort_n, '
+    'lock_accel_mps2}') for p in _expand(spec))
+SEGMENTS = ('pelvis', 'thigh', 'torso', 'neck', 'head', 'upper_arm', 'forearm', 'hand')
+_VECTORS = {'hand_target', 'rom', 'd_ring', 'buckle', 'outboard_anchor'} | {
+    p.rsplit('.', 1)[1] for p in PLANT_REQUIRED if p.startswith('geometry.')} - {
+    'thigh_axis_deg', 'torso_com_offset_x_m', 'grip_in_forearm_m'}
+
+
+def plant_rule(name):
+    """Return (lo, hi, lo_open) bounds of a plant.yaml number from its field name."""
+    if name in ('mass_fraction',):
+        return 0.0, 1.0, True
+    if name in ('com_from_proximal',):
+        return 0.0, 1.0, False
+    if 'mass' in name or name.endswith('length_m') or name.startswith('t_') or \
+            name.endswith('_s') or name in ('radius_gyration', 'inertia_kgm2', 'moment_arm_m',
+                                            'grip_in_forearm_m'):
+        return 0.0, None, True
+    if name in ('k', 'c', 'mu', 'lock_accel_mps2') or name.startswith(
+            ('k_', 'c_', 'damping', 'stiffness', 'comfort')):
+        return 0.0, None, False
+    return None, None, False
+
+
+class _Plant:
+    """Walk of one merged plant config; errors name the override or the file."""
+
+    def __init__(self, cfg, path, origin):
+        """Store the merged config, the plant.yaml path and the override origins."""
+        self.cfg, self.path, self.origin = cfg, path, origin
+
+    def fail(self, field, reason, value):
+        """Raise a ConfigError naming where ``field`` (dotted, in plant.yaml) came from."""
+        parts = field.split('[')[0].split('.')
+        for i in range(len(parts), 0, -1):
+            key = 'plant.' + '.'.join(parts[:i])
+            if key in self.origin:
+                raise ConfigError(f'{self.origin[key]}: plant.{field}: {reason}, got '
+                                  f'{show(value)}')
+        raise ConfigError(f'{self.path}: {field}: {reason}, got {show(value)}')
+
+    def get(self, field):
+        """Return the value at dotted ``field`` or raise 'missing field'."""
+        node = self.cfg
+        for i, part in enumerate(field.split('.')):
+            if not isinstance(node, dict):
+                self.fail('.'.join(field.split('.')[:i]), 'must be a mapping', node)
+            if part not in node:
+                raise ConfigError(f'{self.path}: {field}: missing field')
+            node = node[part]
+        return node
+
+    def number(self, field, value, name):
+        """Check one number against the rule of its field name."""
+        f = to_float(value)
+        if f is None:
+            self.fail(field, 'must be a number', value)
+        if not math.isfinite(f):
+            self.fail(field, 'must be finite', value)
+        lo, hi, lo_open = plant_rule(name)
+        if lo is not None and (f < lo or (lo_open and f == lo)):
+            self.fail(field, f'must be {">" if lo_open else ">="} {lo:g}', value)
+        if hi is not None and f > hi:
+            self.fail(field, f'must be <= {hi:g}', value)
+
+    def vector(self, field, value):
+        """Check a 2-vector of finite numbers."""
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(field, 'must be a list of 2 numbers', value)
+        for i, x in enumerate(value):
+            if not finite(x):
+                self.fail(f'{field}[{i}]', 'must be a finite number', x)
+
+    def leaf(self, field):
+        """Check one required field by its kind (string, vector, points, number)."""
+        value = self.get(field)
+        name = field.rsplit('.', 1)[-1]
+        if name == 'code':
+            if not isinstance(value, str) or not value:
+                self.fail(field, 'must be a function code string', value)
+        elif name.startswith('points_in_'):
+            if not isinstance(value, list) or not value:
+                self.fail(field, 'must be a non-empty list of [x, z] points', value)
+            for i, p in enumerate(value):
+                self.vector(f'{field}[{i}]', p)
+        elif name in _VECTORS:
+            self.vector(field, value)
+            if name == 'rom' and not value[0] < value[1]:
+                self.fail(field, 'must be increasing [lower stop, upper stop]', value)
+        else:
+            self.number(field, value, name)
+
+    def segment(self, name):
+        """Check a segment: a mass and either an inertia or length/CoM/radius of gyration."""
+        seg = self.get(f'segments.{name}')
+        if not isinstance(seg, dict):
+            self.fail(f'segments.{name}', 'must be a mapping', seg)
+        mass = 'mass_kg' if 'mass_kg' in seg else 'mass_fraction'
+        fields = [mass] + (['inertia_kgm2'] if 'inertia_kgm2' in seg else
+                           ['length_m', 'com_from_proximal', 'radius_gyration'])
+        for f in fields:
+            self.leaf(f'segments.{name}.{f}')
+
+
+def check_plant(cfg, path, origin=None):
+    """
+    Check the merged plant config ``cfg`` (plant.yaml at ``path`` with overrides).
+
+    ``origin`` maps each ``plant.<path>`` override key to where it was given (scenario
+    file or ``--set``); errors in an overridden field name that source and key.
+    """
+    walk = _Plant(cfg, path, origin or {})
+    if not isinstance(cfg, dict):
+        raise ConfigError(f'{path}: <top level>: must be a mapping, got {cfg!r}')
+    for name in SEGMENTS:
+        walk.segment(name)
+    for field in PLANT_REQUIRED:
+        walk.leaf(field)
+
+
+# ------------------------------------------------------------------ control and pre-tension
+
+
+def check_control_override(source, key, value):
+    """Check one ``controllers.<type>.<field>`` value with the rule of Table A1."""
+    field = key.rsplit('.', 1)[-1]
+    rule = P._A1_FIELDS.get(field)
+    if rule is not None:
+        P._number(source, key, value, rule)
+
+
+def check_control(flat, controllers, origin, source):
+    """
+    Load Table A1/A2 with the scenario's overrides; check the period divides every delay.
+
+    ``controllers`` is the overridden ``controllers`` section; returns the ControlParams.
+    """
+    control = P.load_control_params(overrides=controllers)
+    period = flat['control.period_s']
+    for i, d in enumerate(control.t_de.tolist()):
+        ratio = d / period
+        if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
+            ctype = P.CONTROLLER_TYPE_OF[i]
+            key = f'controllers.{ctype}.t_de'
+            src = origin.get('control.period_s') or origin.get(key) or source
+            raise ConfigError(
+                f'{src}: control.period_s: must divide every neural delay (Table A1 t_de), '
+                f'got {period!r}: {key} = {d!r} s is {ratio:.6g} periods')
+    return control
+
+
+def check_pretension(flat, origin, source):
+    """Raise if a pre-tension command would start before event time 0."""
+    onset, trigger = flat['pulse.onset_s'], flat['belt.pretension.trigger_s']
+    if flat['belt.pretension.force_n'] > 0 and onset + trigger < -1e-12:
+        src = origin.get('belt.pretension.trigger_s') or origin.get('pulse.onset_s') or source
+        raise ConfigError(
+            f'{src}: belt.pretension.trigger_s: the pre-tension would start before event '
+            f'time 0: pulse.onset_s + belt.pretension.trigger_s = {onset!r} + {trigger!r} '
+            f'= {onset + trigger:.6g} s < 0 (with belt.pretension.force_n = '
+            f'{flat["belt.pretension.force_n"]!r}); start the pulse later or trigger later')

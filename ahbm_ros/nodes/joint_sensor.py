@@ -1,0 +1,91 @@
+"""
+joint_sensor: the neural delay between the plant's true angles and the controllers.
+
+Subscribes ``occupant/controlled_angles`` (sensor_msgs/JointState, names =
+CONTROLLERS, position rad relative to t = 0) and publishes, for each sample
+stamped t, ``occupant/delayed_angles`` = y(t - T_de) per controller (Östh 2014,
+Eq. A9, Table A1 T_de), stamped t.  The delay buffer starts from the settled
+state that ``ahbm_ros.model.loop.settle`` gives in every process, and each
+sample goes through ``neural_delay_step`` exactly as in the batch runner.
+"""
+import numpy as np
+
+from ahbm_ros.model.delay import delay_steps, neural_delay_step
+from ahbm_ros.model.params import CONTROLLERS
+from ahbm_ros.nodes import common as C
+
+N_C = len(CONTROLLERS)
+
+
+def resize_history(history, k0, rows):
+    """Return a delay ring buffer of ``rows`` rows holding the same past samples (next: k0)."""
+    old = history.shape[0]
+    out = np.empty((rows, history.shape[1]))
+    for j in range(k0 - rows, k0):
+        # Samples older than the old buffer hold its oldest one.
+        out[j % rows] = history[max(j, k0 - old) % old]
+    return out
+
+
+class JointSensor(C.ModelNode):
+    """Delays the controlled angles by each controller's T_de."""
+
+    def __init__(self, flat=None, **kwargs):
+        """Settle the model to get the delay history at t = 0, then start listening."""
+        super().__init__('joint_sensor', flat, **kwargs)
+        from ahbm_ros.model import loop
+        setup = loop.build(self.flat)
+        self.history, _ref, _lm0, self.k0 = loop.settle(setup)
+        t_de = [C.declare(self, f'{c}.t_de', float(setup.control.t_de[i]),
+                          f'neural delay T_de of {c} (Table A1), s: a whole number of control '
+                          'periods; applies from t = 0', 0.0, 0.5, read_only=True)
+                for i, c in enumerate(CONTROLLERS)]
+        self.steps = setup.steps
+        if not np.array_equal(t_de, setup.control.t_de):
+            self.steps = delay_steps(t_de, self.period_s)
+            rows = int(self.steps.max()) + 1
+            if rows != self.history.shape[0]:
+                self.history = resize_history(self.history, self.k0, rows)
+        self.t_de = np.array(t_de)
+        self.last_k = -1
+        self.last_y = np.zeros(N_C)
+        self.out = np.zeros(N_C)
+        self.gaps = 0
+        self.msg = C.joint_state(CONTROLLERS)
+        self.pub = self.create_publisher(type(self.msg), C.DELAYED, C.LOOP_QOS)
+        self.create_subscription(type(self.msg), C.ANGLES, self._on_angles, C.LOOP_QOS)
+
+    def _on_angles(self, msg):
+        """Push sample k and publish the delayed angles of step k."""
+        k = C.step_of(msg.header.stamp, self.period_ns)
+        if k <= self.last_k:
+            if k == self.last_k:  # the plant repeated a stalled step: repeat the answer
+                self.pub.publish(self.msg)
+            return
+        y = C.values(msg, 'position', CONTROLLERS)
+        rows = self.history.shape[0]
+        for j in range(max(self.last_k + 1, k - rows), k):
+            # Live mode, samples never received: hold the previous one.
+            neural_delay_step(self.history, self.k0 + j, self.last_y, self.steps, self.out)
+            self.gaps += 1
+        neural_delay_step(self.history, self.k0 + k, y, self.steps, self.out)
+        self.last_k = k
+        self.last_y = y
+        self.msg.header.stamp = msg.header.stamp
+        self.msg.position = C.farray(self.out)
+        self.pub.publish(self.msg)
+
+    def status(self):
+        """Report the last step and the samples that never arrived."""
+        return (1 if self.gaps else 0), f'step {self.last_k}', {
+            'last_t_s': f'{self.last_k * self.period_s:.3f}', 'missing_samples': self.gaps,
+            't_de_s': ' '.join(f'{d:g}' for d in self.t_de)}
+
+
+def main(args=None):
+    """Run ``ros2 run ahbm_ros joint_sensor``."""
+    return C.run_node(JointSensor, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

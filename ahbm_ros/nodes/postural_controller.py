@@ -1,0 +1,157 @@
+"""
+postural_controller: the seven PID loops with their references (Östh 2014, Eq. A10-A12).
+
+Subscribes ``occupant/delayed_angles`` (sensor_msgs/JointState) and
+``vehicle/accel`` (geometry_msgs/AccelStamped); for each delayed sample of step
+k it runs ``PostureController.step`` with the vehicle deceleration at t_k and
+publishes ``occupant/control`` (sensor_msgs/JointState, names = CONTROLLERS,
+effort = u, position = reference r), stamped t_k.  The PID state starts from
+``loop.settle`` (the same numbers as the batch runner's).
+
+Parameters per controller c: ``c.kp``, ``c.ki``, ``c.kd`` (effective gains: Table
+A1 x control.gain_scale), ``c.t_f`` and ``c.anticipation_rad_per_mps2``, plus
+``anticipatory``; all may be changed at run time (checked, applied at the next
+step).  In lockstep a step waits for its vehicle sample; in live mode the
+latest one is held.
+"""
+import math
+
+from ahbm_ros.model.params import CONTROLLERS
+from ahbm_ros.nodes import common as C
+
+N_C = len(CONTROLLERS)
+GAINS = ('kp', 'ki', 'kd')
+
+
+class PosturalController(C.ModelNode):
+    """The postural controllers as a node; ``passive=True`` keeps only the references."""
+
+    NAME = 'postural_controller'
+    PASSIVE = False
+
+    def __init__(self, flat=None, **kwargs):
+        """Build (and, unless passive, settle) the controller, declare its parameters."""
+        super().__init__(self.NAME, flat, **kwargs)
+        from ahbm_ros.model import loop
+        from ahbm_ros.model.controller import PostureController
+        setup = loop.build(self.flat)
+        if self.PASSIVE:
+            c = setup.controller
+            self.ctl = PostureController(setup.control, self.period_s, passive=True,
+                                         anticipation=c.anticipation,
+                                         anticipatory=c.anticipatory)
+        else:
+            loop.settle(setup)
+            self.ctl = setup.controller
+        self._declare_parameters()
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.vehicle = C.StampedInput()
+        self.pending = {}
+        self.last_k = -1
+        self.waiting_vehicle = 0
+        self.missing_vehicle = 0
+        self.msg = C.joint_state(CONTROLLERS)
+        from geometry_msgs.msg import AccelStamped
+        self.pub = self.create_publisher(type(self.msg), C.CONTROL, C.LOOP_QOS)
+        self.create_subscription(type(self.msg), C.DELAYED, self._on_delayed, C.LOOP_QOS)
+        self.create_subscription(AccelStamped, C.ACCEL, self._on_accel, C.VEHICLE_QOS)
+
+    def _declare_parameters(self):
+        """Declare the tunables with the scenario's values as defaults."""
+        ctl = self.ctl
+        for i, c in enumerate(CONTROLLERS):
+            if not self.PASSIVE:
+                for g in GAINS:
+                    C.declare(self, f'{c}.{g}', float(getattr(ctl, g)[i]),
+                              f'{g} of the {c} PID (Table A1 x control.gain_scale)', 0.0, 100.0)
+                C.declare(self, f'{c}.t_f', float(ctl.t_f[i]),
+                          f'derivative filter time constant of {c}, s', 1e-4, 1.0)
+            C.declare(self, f'{c}.anticipation_rad_per_mps2', float(ctl.anticipation[i]),
+                      f'anticipatory reference of {c}, rad per m/s^2 of deceleration',
+                      -0.1, 0.1)
+        C.declare(self, 'anticipatory', bool(ctl.anticipatory),
+                  'reference proportional to the deceleration (driver braking, Paper VI)')
+        self._apply_parameters(self._parameters.values())
+
+    def _check_parameters(self, params):
+        """Reject non-finite values (ranges and types are checked by the descriptors)."""
+        for p in params:
+            v = p.value
+            if isinstance(v, float) and not math.isfinite(v):
+                return C.set_result(False, f'{p.name}: must be finite, got {v!r}')
+            if p.name.endswith('.t_f') and not v > 0.0:
+                return C.set_result(False, f'{p.name}: must be > 0 s, got {v!r}')
+        return C.set_result()
+
+    def _apply_parameters(self, params):
+        """Apply accepted values to the controller (takes effect at the next step)."""
+        ctl = self.ctl
+        gains = {}
+        for p in params:
+            name, _, field = p.name.rpartition('.')
+            if p.name == 'anticipatory':
+                ctl.anticipatory = bool(p.value)
+            if name not in CONTROLLERS:
+                continue
+            i = CONTROLLERS.index(name)
+            if field in GAINS:
+                gains.setdefault(field, getattr(ctl, field).copy())[i] = p.value
+            elif field == 't_f':
+                ctl.t_f[i] = p.value
+            elif field == 'anticipation_rad_per_mps2':
+                ctl.anticipation[i] = p.value
+        gains = {g: v for g, v in gains.items() if not (v == getattr(ctl, g)).all()}
+        if gains:
+            ctl.set_gains(**gains)
+
+    def _on_accel(self, msg):
+        """Store a vehicle sample; run steps that were waiting for it (lockstep)."""
+        self.vehicle.push(C.stamp_ns(msg.header.stamp), msg.accel.linear.x)
+        if self.pending:
+            self._run_pending()
+
+    def _on_delayed(self, msg):
+        """Queue the delayed angles of step k and run every step whose inputs are here."""
+        k = C.step_of(msg.header.stamp, self.period_ns)
+        if k <= self.last_k:
+            if k == self.last_k:  # a stalled step repeated upstream: repeat the answer
+                self.pub.publish(self.msg)
+            return
+        self.pending[k] = C.values(msg, 'position', CONTROLLERS)
+        self._run_pending()
+
+    def _run_pending(self):
+        """Compute and publish u for the queued steps, in order."""
+        for k in sorted(self.pending):
+            t_ns = k * self.period_ns
+            if self.mode == 'lockstep' and not self.vehicle.covers(t_ns):
+                self.waiting_vehicle = k
+                return
+            accel = self.vehicle.at(t_ns)
+            if accel is None:
+                self.missing_vehicle += 1
+                accel = 0.0
+            u = self.ctl.step(self.pending.pop(k), -accel)
+            self.last_k = k
+            self.msg.header.stamp = C.to_stamp(k * self.period_s)
+            self.msg.effort = C.farray(u)
+            self.msg.position = C.farray(self.ctl.reference)
+            self.pub.publish(self.msg)
+
+    def status(self):
+        """Report the last step computed and any wait for vehicle data."""
+        waiting = bool(self.pending)
+        msg = f'step {self.last_k}' + (' (waiting for vehicle data)' if waiting else '')
+        return (1 if self.missing_vehicle else 0), msg, {
+            'last_t_s': f'{self.last_k * self.period_s:.3f}', 'passive': self.PASSIVE,
+            'vehicle_samples_missing': self.missing_vehicle, 'queued_steps': len(self.pending)}
+
+
+def main(args=None):
+    """Run ``ros2 run ahbm_ros postural_controller``."""
+    return C.run_node(PosturalController, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

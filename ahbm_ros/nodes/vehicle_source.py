@@ -1,0 +1,118 @@
+"""
+vehicle_source: publish the vehicle's longitudinal acceleration and belt pre-tension command.
+
+The inputs are the scenario's pulse (``VehicleSeries.from_scenario``), a recorded
+bag or CSV (parameter ``vehicle_bag``, read by ``ahbm_ros.io.bags``) or a series
+handed over by ``ahbm launch`` (``vehicle_series``, an .npz), resampled on the
+control grid exactly as the batch runner does.  Samples are stamped with event
+time and published ``lookahead_s`` ahead of the plant's /clock, so the loop
+never waits for them.
+
+Publishes ``vehicle/accel`` (geometry_msgs/AccelStamped, accel.linear.x in m/s²,
+braking < 0) and ``vehicle/belt_pretension`` (geometry_msgs/WrenchStamped,
+wrench.force.x in N), frame ``base_link``; subscribes ``/clock``.
+"""
+import numpy as np
+
+from ahbm_ros.nodes import common as C
+
+
+def load_series_npz(path):
+    """Read a VehicleSeries written by :func:`save_series_npz`."""
+    from ahbm_ros.model.scenario import VehicleSeries
+    with np.load(path, allow_pickle=False) as z:
+        return VehicleSeries(z['t_s'], z['accel_x_mps2'], z['pretension_n'], str(z['source']))
+
+
+def save_series_npz(series, path):
+    """Write a VehicleSeries for another process (``vehicle_series`` parameter)."""
+    np.savez(path, t_s=series.t_s, accel_x_mps2=series.accel_x_mps2,
+             pretension_n=series.pretension_n, source=np.str_(series.source))
+
+
+class VehicleSource(C.ModelNode):
+    """Vehicle input publisher, ahead of /clock by a look-ahead window."""
+
+    def __init__(self, flat=None, vehicle=None, **kwargs):
+        """Resample the inputs on the control grid and publish the first window."""
+        super().__init__('vehicle_source', flat, **kwargs)
+        from geometry_msgs.msg import AccelStamped, WrenchStamped
+        from rosgraph_msgs.msg import Clock
+        self.lookahead_s = C.declare(self, 'lookahead_s', 0.1, 'publish vehicle samples this '
+                                     'far ahead of /clock, s', 0.0, 0.5, read_only=True)
+        bag = C.declare(self, 'vehicle_bag', '', 'recorded vehicle data (bag or CSV) instead '
+                        'of the scenario pulse', read_only=True)
+        mapping = C.declare(self, 'vehicle_mapping', '', 'topic/field mapping of vehicle_bag '
+                            '(default config/vehicle_mapping.yaml)', read_only=True)
+        npz = C.declare(self, 'vehicle_series', '', 'vehicle series .npz written by ahbm '
+                        'launch', read_only=True)
+        self.frame_id = C.declare(self, 'frame_id', C.FRAME_ID, 'frame of the stamped inputs',
+                                  read_only=True)
+        self.vehicle = self._series(vehicle, bag, mapping, npz)
+        period = self.period_s
+        last = int(np.floor(self.vehicle.t_s[-1] / period + 1e-9))
+        self.n = min(self.n_steps, last + 1)
+        if self.n < self.n_steps:
+            self.get_logger().warning(
+                f'vehicle data end at t = {last * period:.3f} s, before sim.end_s: the plant '
+                'will wait there (give the same sim.end_s to every node)')
+        self.accel, self.pretension = self.vehicle.on_grid(period, self.n)
+        # At most 600 steps ahead: the bursts stay well inside the topics' history depth.
+        self.ahead = min(int(round(self.lookahead_s / period)), 600)
+        self.next_k = 0
+        self._accel_msg = AccelStamped()
+        self._accel_msg.header.frame_id = self.frame_id
+        self._pt_msg = WrenchStamped()
+        self._pt_msg.header.frame_id = self.frame_id
+        self.accel_pub = self.create_publisher(AccelStamped, C.ACCEL, C.VEHICLE_QOS)
+        self.pt_pub = self.create_publisher(WrenchStamped, C.PRETENSION, C.VEHICLE_QOS)
+        self.create_subscription(Clock, C.CLOCK, self._on_clock, C.OUTPUT_QOS)
+        self.publish_until(self.ahead)
+
+    def _series(self, vehicle, bag, mapping, npz):
+        """Return the VehicleSeries to publish (argument, npz, bag or the scenario pulse)."""
+        from ahbm_ros.model.scenario import VehicleSeries
+        if vehicle is not None:
+            return vehicle
+        if npz:
+            return load_series_npz(npz)
+        if bag:
+            from ahbm_ros.io.bags import load_vehicle_series
+            return load_vehicle_series(bag, mapping=mapping or None, period_s=self.period_s)
+        return VehicleSeries.from_scenario(self.flat, self.n_steps)
+
+    def publish_until(self, k_max):
+        """Publish every grid sample up to step k_max not yet published."""
+        stop = min(k_max, self.n - 1)
+        am, pm = self._accel_msg, self._pt_msg
+        while self.next_k <= stop:
+            k = self.next_k
+            am.header.stamp = pm.header.stamp = C.to_stamp(k * self.period_s)
+            am.accel.linear.x = float(self.accel[k])
+            pm.wrench.force.x = float(self.pretension[k])
+            self.accel_pub.publish(am)
+            self.pt_pub.publish(pm)
+            self.next_k = k + 1
+
+    def _on_clock(self, msg):
+        """Keep the published window ``lookahead_s`` ahead of the plant's clock."""
+        k = C.step_of(msg.clock, self.period_ns)
+        if self.next_k <= k + self.ahead:
+            # Refill in chunks (half a window) so subscribers see few, larger bursts.
+            self.publish_until(k + self.ahead + max(self.ahead // 2, 0))
+
+    def status(self):
+        """Report how far the inputs are published."""
+        done = self.next_k >= self.n
+        return 0, 'all samples published' if done else 'publishing', {
+            'published_until_s': f'{(self.next_k - 1) * self.period_s:.3f}',
+            'samples': self.n, 'source': self.vehicle.source, 'lookahead_s': self.lookahead_s}
+
+
+def main(args=None):
+    """Run ``ros2 run ahbm_ros vehicle_source``."""
+    return C.run_node(VehicleSource, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
