@@ -13,7 +13,7 @@ import sys
 from ahbm_ros import __version__
 from ahbm_ros.errors import AhbmError
 
-COMMANDS = ('run', 'validate', 'report', 'scenarios', 'sweep', 'tune')
+COMMANDS = ('run', 'launch', 'validate', 'report', 'scenarios', 'sweep', 'tune')
 
 DESCRIPTION = """\
 ahbm runs the active human body model (AHBM) of a car occupant under braking
@@ -21,8 +21,9 @@ ahbm runs the active human body model (AHBM) of a car occupant under braking
 arm muscles are driven by delayed feedback controllers, in a vehicle that
 brakes with a named pulse. A run writes a folder with the full timeseries,
 a summary (head, T1 and sternum forward displacement, head flexion, belt
-force, muscle onset), plots and a report. The same model runs live as a
-ROS 2 node graph (see the README); this tool runs it in one process."""
+force, muscle onset), plots and a report. `ahbm run` runs the model in one
+process; `ahbm launch` runs the same model as a live ROS 2 node graph (vehicle
+source, neural delay, controllers, plant talking over topics)."""
 
 EPILOG = """\
 examples:
@@ -30,6 +31,7 @@ examples:
   ahbm scenarios aeb_driver_standard      show its keys, values and ranges
   ahbm run aeb_driver_standard            run it, write out/aeb_driver_standard
   ahbm run aeb_passenger_standard --set belt.pretension.force_n=170 --out out/pt
+  ahbm launch aeb_driver_standard         the same run through the ROS 2 node graph
   ahbm validate                           run the targets C1-C6, print PASS/FAIL
   ahbm report out/aeb_driver_standard     rewrite a run folder's report
 

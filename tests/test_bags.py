@@ -1,10 +1,7 @@
 """Replay of recorded vehicle data and writing of bags (ahbm_ros.io.bags), recorder node."""
-import os
 from pathlib import Path
 import shutil
 import signal
-import subprocess
-import sys
 import time
 
 from hypothesis import given, settings, strategies as st
@@ -17,6 +14,7 @@ from ahbm_ros.io import bags
 from ahbm_ros.io.bag_schema import load_mapping, parse_mapping, typestore
 from ahbm_ros.io.timeseries import write_csv
 from ahbm_ros.model import loop, scenario
+from tests.robust_procs import accel_value, AccelSource, read_prefix, stamp_ns, start_recorder
 
 REPO = Path(__file__).resolve().parents[1]
 BAGS = REPO / 'bags'
@@ -435,63 +433,25 @@ def test_valid_mapping_parses():
 # ----------------------------------------------------------------- recorder node
 
 
-def _publish(n, count, rate_s=0.002, start=0):
-    from geometry_msgs.msg import AccelStamped
-    pub = n.publisher
-    for i in range(start, start + count):
-        m = AccelStamped()
-        m.header.stamp.sec, m.header.stamp.nanosec = i // 1000, (i % 1000) * 10**6 + 1
-        m.accel.linear.x = -0.001 * i
-        pub.publish(m)
-        time.sleep(rate_s)
-
-
 @pytest.fixture
 def recorder_env(ros_domain, tmp_path):
-    import rclpy
-    from geometry_msgs.msg import AccelStamped
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node('bag_test_publisher', context=ctx)
-    node.publisher = node.create_publisher(AccelStamped, '/vehicle/accel', 100)
+    """Start a publisher node and the recorder on /vehicle/accel; yield (source, proc, bag)."""
     bag = tmp_path / 'rec'
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'ahbm_ros.nodes.recorder', '--ros-args', '-p',
-         f'bag_path:={bag}', '-p', "topics:=['/vehicle/accel']", '-p', 'flush_period_s:=0.2'],
-        env={**os.environ, 'ROS_DOMAIN_ID': str(ros_domain)}, stderr=subprocess.PIPE)
-    deadline = time.time() + 30
-    while node.publisher.get_subscription_count() == 0 and time.time() < deadline:
-        time.sleep(0.05)
-    assert node.publisher.get_subscription_count() > 0, 'recorder did not subscribe'
-    time.sleep(0.3)
-    yield node, proc, bag
-    if proc.poll() is None:
-        proc.kill()
-    proc.wait()
-    node.destroy_node()
-    rclpy.try_shutdown(context=ctx)
-
-
-def _read_prefix(mcap_file):
-    from mcap.reader import NonSeekingReader
-    from mcap_ros2.decoder import DecoderFactory
-    out = []
-    with open(mcap_file, 'rb') as f:
-        try:
-            for _s, _c, _m, msg in NonSeekingReader(
-                    f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                        log_time_order=False):
-                out.append(msg.accel.linear.x)
-        except Exception:   # noqa: B902 - the truncated tail
-            pass
-    return out
+    with AccelSource(ros_domain) as source:
+        proc = start_recorder(bag, ros_domain)
+        assert source.wait_subscribed(), 'recorder did not subscribe'
+        time.sleep(0.3)
+        yield source, proc, bag
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_recorder_closes_bag_on_signal(recorder_env, sig):
     from rosbags.highlevel import AnyReader
-    node, proc, bag = recorder_env
-    _publish(node, 300)
+    source, proc, bag = recorder_env
+    source.publish(300)
     time.sleep(0.5)
     proc.send_signal(sig)
     assert proc.wait(timeout=15) == 0, proc.stderr.read().decode()
@@ -500,22 +460,22 @@ def test_recorder_closes_bag_on_signal(recorder_env, sig):
         qos = reader.connections[0].ext.offered_qos_profiles
     assert len(msgs) == 300 and qos
     for i, (t, m) in enumerate(msgs):
-        assert t == (i // 1000) * 10**9 + (i % 1000) * 10**6 + 1   # log time = header stamp
-        assert m.accel.linear.x == -0.001 * i
+        assert t == stamp_ns(i)   # log time = header stamp
+        assert m.accel.linear.x == accel_value(i)
     assert _custom(bag)['message_count'] == 300
 
 
 def test_recorder_killed_leaves_readable_prefix(recorder_env):
-    node, proc, bag = recorder_env
-    _publish(node, 200)
+    source, proc, bag = recorder_env
+    source.publish(200)
     time.sleep(0.8)   # several flush periods: these 200 are on disk
-    _publish(node, 300, rate_s=0.0005, start=200)
+    source.publish(300, rate_s=0.0005, start=200)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
     assert not (bag / 'metadata.yaml').exists()
-    values = _read_prefix(bag / 'rec.mcap')
+    values = read_prefix(bag / 'rec.mcap')
     assert 200 <= len(values) <= 500
-    assert values == [-0.001 * i for i in range(len(values))]   # an exact prefix
+    assert values == [accel_value(i) for i in range(len(values))]   # an exact prefix
     with pytest.raises(bags.BagError, match='without metadata.yaml'):
         bags.load_vehicle_series(bag)
     fixed = bags.recover_bag(bag)

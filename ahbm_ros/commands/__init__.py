@@ -137,8 +137,8 @@ def load_inputs(args):
     sets = []
     if args.params:
         from ahbm_ros.studies.tune import params_to_sets
-        for path in args.params:
-            sets += params_to_sets(path)
+        for path in args.params:   # (source, key, value): errors name the params file
+            sets += [(str(path), key, value) for key, value in params_to_sets(path)]
     sets += [parse_set(s) for s in args.sets]
     flat = load_scenario(args.scenario, sets)
     if not getattr(args, 'vehicle_bag', None):

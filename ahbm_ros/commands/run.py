@@ -1,7 +1,9 @@
 """``ahbm run``: run one scenario and write its run folder."""
 import argparse
+import contextlib
 from pathlib import Path
 import re
+import signal
 import sys
 
 from ahbm_ros.commands import add_input_options, load_inputs, run_with_progress
@@ -27,7 +29,11 @@ examples:
   ahbm run aeb_driver_standard --params out/tune/tuned_params.yaml
 
 exit status: 0 done, 1 the plant diverged (outputs up to that step are written),
-2 bad scenario, key or value (nothing is written)."""
+2 bad scenario, key or value (nothing is written), 130 interrupted (Ctrl-C),
+143 terminated (SIGTERM). The run folder is written under a temporary name
+(DIR.tmp-PID) and renamed when complete: an interrupted run leaves DIR as it was
+(absent, or the previous complete run), never half-written. Only a hard kill
+(SIGKILL) can leave a DIR.tmp-PID folder behind."""
 
 
 def register(subparsers):
@@ -85,12 +91,46 @@ def format_targets(name, summary):
             for r in validation.evaluate(single, {name: summary})]
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds the run like Ctrl-C, so no half-written output is left."""
+
+
+def _raise_terminated(signum, frame):
+    """SIGTERM handler: raise :class:`Terminated` in the main thread."""
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def sigterm_unwinds():
+    """Within the block, SIGTERM raises Terminated (main thread only; else unchanged)."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:   # not the main thread: signals are not ours to handle
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
 def main(args):
     """Run the scenario, write the run folder, print the summary; return the exit status."""
-    from ahbm_ros.io.outputs import run_files, write_run
+    try:
+        with sigterm_unwinds():
+            return _run(args)
+    except Terminated:
+        print('ahbm: terminated (no partial outputs are left behind)', file=sys.stderr)
+        return 128 + signal.SIGTERM
+
+
+def _run(args):
+    """Do the work of :func:`main` (SIGTERM and Ctrl-C unwind it)."""
+    from ahbm_ros.io.outputs import check_replaceable, run_files, write_run
 
     flat, vehicle, note = load_inputs(args)
     out = Path(args.out) if args.out else Path('out') / safe_name(flat['name'])
+    check_replaceable(out)   # before the run: a bad --out fails fast
     if note and not args.quiet:
         print(note, file=sys.stderr)
     result = run_with_progress(flat, vehicle=vehicle, label=flat['name'], quiet=args.quiet)

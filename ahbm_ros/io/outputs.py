@@ -4,14 +4,18 @@ Run folders: write a run's timeseries, summary, plots and report all or nothing.
 A run folder holds ``timeseries.csv``, ``summary.json``, ``plots.png``, ``report.md`` and
 ``report.html``. :func:`write_run` builds the folder as a temporary sibling
 ``<out_dir>.tmp-<pid>`` and only then swaps it in place of ``out_dir`` (the previous folder
-is renamed away first and removed afterwards), so a crash, an exception or Ctrl-C leaves
-either the old complete folder or the new complete folder, never a half-written one.
+is renamed away first and removed afterwards), so a crash, an exception, Ctrl-C or SIGTERM
+(``ahbm run`` turns it into an exception) leaves either the old complete folder or the new
+complete folder, never a half-written one; SIGINT/SIGTERM are held during the swap itself.
+Only a hard kill (SIGKILL) can leave the ``<out_dir>.tmp-<pid>`` folder behind.
 """
 import contextlib
 import html
 import os
 from pathlib import Path
 import shutil
+import signal
+import threading
 
 from ahbm_ros import __version__
 from ahbm_ros.errors import AhbmError
@@ -25,8 +29,9 @@ RUN_MARKERS = ('summary.json', 'timeseries.csv')
 RUN_FILES = RUN_MARKERS + ('plots.png', 'report.md', 'report.html')
 
 
-def _replaceable(out_dir):
+def check_replaceable(out_dir):
     """Raise AhbmError unless ``out_dir`` is absent, empty or a previous run folder."""
+    out_dir = Path(os.path.abspath(out_dir))
     if not out_dir.exists() and not out_dir.is_symlink():
         return
     if not out_dir.is_dir() or out_dir.is_symlink():
@@ -56,7 +61,7 @@ def _targets_for(name):
         return []
 
 
-def _fill(tmp, result, out_dir, vehicle_source, with_plots):
+def _fill(tmp, result, out_dir, vehicle_source, with_plots, extra):
     """Write every file of the run folder into ``tmp``; return the summary dict."""
     flat = dict(result.flat)
     name = flat.get('name', out_dir.name)
@@ -69,6 +74,7 @@ def _fill(tmp, result, out_dir, vehicle_source, with_plots):
         'error': result.error or None,
         'vehicle_source': vehicle_source or f'scenario {name}',
         'ahbm_ros_version': __version__,
+        **extra,
     }
     write_csv(tmp / 'timeseries.csv', result.columns,
               meta={'scenario': name, 'pulse_onset_s': float(result.pulse_onset_s)})
@@ -81,8 +87,37 @@ def _fill(tmp, result, out_dir, vehicle_source, with_plots):
     return summary
 
 
+@contextlib.contextmanager
+def _signals_held(signums=(signal.SIGINT, signal.SIGTERM)):
+    """
+    Hold SIGINT and SIGTERM until the block ends, then deliver them (main thread only).
+
+    The block cannot be interrupted half-way; a signal that arrived during it is raised
+    again, to its own handler, as soon as the block is done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
+                for s in signums}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        for s in dict.fromkeys(caught):
+            signal.raise_signal(s)
+
+
 def _swap(tmp, out_dir):
     """Move the finished ``tmp`` folder to ``out_dir``, replacing a previous run folder."""
+    with _signals_held():
+        _rename_over(tmp, out_dir)
+
+
+def _rename_over(tmp, out_dir):
+    """Rename ``tmp`` to ``out_dir``; a previous ``out_dir`` is moved away, then removed."""
     old = None
     if out_dir.exists():
         old = out_dir.with_name(f'{out_dir.name}.old-{os.getpid()}')
@@ -100,7 +135,7 @@ def _swap(tmp, out_dir):
         shutil.rmtree(old, ignore_errors=True)
 
 
-def write_run(result, out_dir, vehicle_source=None, plots=True):
+def write_run(result, out_dir, vehicle_source=None, plots=True, extra=None):
     """
     Write a run's folder atomically; return its summary dict.
 
@@ -109,17 +144,18 @@ def write_run(result, out_dir, vehicle_source=None, plots=True):
     or replaced as a whole. ``vehicle_source`` names where the vehicle input came from
     (default: the scenario's pulse). With ``plots=False`` only timeseries.csv and
     summary.json are written (``ahbm report`` draws the plots and the report later).
+    ``extra`` adds top-level entries to summary.json (e.g. the node graph's figures).
     """
     out_dir = Path(os.path.abspath(out_dir))
     if out_dir.parent == out_dir:
         raise AhbmError(f'{out_dir}: cannot use a file-system root as a run folder')
-    _replaceable(out_dir)
+    check_replaceable(out_dir)
     tmp = out_dir.with_name(f'{out_dir.name}.tmp-{os.getpid()}')
     try:
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir(parents=True)
-        summary = _fill(tmp, result, out_dir, vehicle_source, plots)
+        summary = _fill(tmp, result, out_dir, vehicle_source, plots, extra or {})
         _swap(tmp, out_dir)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -51,11 +51,23 @@ def neural_delay_step(history, k, y, delay_steps, out):
     pre-filled with the reset value, so a delay reaching before the first push
     returns that value. A delay of 0 returns y itself.
     """
-    n_rows = history.shape[0]
-    row = k % n_rows
+    row = k % history.shape[0]
     for i in range(y.shape[0]):
         history[row, i] = y[i]
-    for i in range(y.shape[0]):
+    return neural_delay_read(history, k, delay_steps, out)
+
+
+@njit
+def neural_delay_read(history, k, delay_steps, out):
+    """
+    Write the samples pushed at k - delay_steps to out, without pushing sample k.
+
+    Östh 2014, Eq. A9.  With every delay >= d steps, step k's delayed angles are
+    known once sample k - d is pushed: the node graph computes them d steps early
+    (joint_sensor), with the same numbers as :func:`neural_delay_step`.
+    """
+    n_rows = history.shape[0]
+    for i in range(out.shape[0]):
         j = (k - delay_steps[i]) % n_rows
         if j < 0:
             j += n_rows

@@ -267,3 +267,8 @@ def n_diag(occ):
 def copy_state(st):
     """Deep copy of a PlantState."""
     return PlantState(*(np.array(a, copy=True) for a in st))
+
+
+def body_origins(occ, st):
+    """Return the (n_bodies, 2) joint positions in the vehicle frame, m (stick figure)."""
+    return kinematics(occ.tree, st.q, st.qd)[2]

@@ -16,11 +16,13 @@ import difflib
 import math
 import numbers
 from pathlib import Path
+import re
 
 import numpy as np
 
 from ahbm_ros.errors import ConfigError
 from ahbm_ros.model import scenario_checks as checks
+from ahbm_ros.model.scenario_checks import show
 from ahbm_ros.model.params import CONTROLLERS, config_dir
 
 # key: (type, default, lo, hi, help). Ranges are inclusive; None = unbounded.
@@ -54,13 +56,26 @@ OVERRIDE_SECTIONS = ('plant', 'controllers')
 G_MPS2 = 9.81
 
 
-def _flatten(doc, prefix='', source='scenario', out=None):
-    """Flatten nested mappings into dotted keys; a key given twice is an error."""
+MAX_KEYS = 10000   # a scenario has about 30 keys; more is an alias bomb, not a scenario
+
+
+def flatten(doc, prefix='', source='scenario', out=None, _count=None):
+    """
+    Flatten nested mappings into {dotted key: value}; a key given twice is an error.
+
+    Schema keys are leaves even when their value is a mapping.  A document of more than
+    MAX_KEYS keys (e.g. a YAML alias bomb, whose expansion is exponential) is an error.
+    """
     out = {} if out is None else out
+    count = [0] if _count is None else _count
     for key, value in doc.items():
+        count[0] += 1
+        if count[0] > MAX_KEYS:
+            raise ConfigError(f'{source}: more than {MAX_KEYS} keys (nested YAML aliases?); '
+                              f'a scenario has about {len(SCHEMA)}')
         path = f'{prefix}{key}'
         if isinstance(value, dict) and path not in SCHEMA:
-            _flatten(value, path + '.', source, out)
+            flatten(value, path + '.', source, out, count)
         elif path in out:
             raise ConfigError(f'{source}: {path}: given twice (as {path} and nested)')
         else:
@@ -68,7 +83,12 @@ def _flatten(doc, prefix='', source='scenario', out=None):
     return out
 
 
-def _unknown(source, key):
+def _unknown(source, key, value):
+    """Raise the error of a key that is not in SCHEMA: a section given a value, or a typo."""
+    fields = [k for k in SCHEMA if k.startswith(f'{key}.')]
+    if fields:
+        raise ConfigError(f'{source}: {key}: is a section, got {show(value)}; set one of its '
+                          f'keys: {", ".join(fields)}')
     near = difflib.get_close_matches(key, SCHEMA, n=3)
     hint = f' (did you mean {", ".join(near)}?)' if near else ''
     valid = ', '.join(sorted(SCHEMA))
@@ -83,33 +103,45 @@ def coerce(source, key, value):
         if isinstance(value, str) and value.lower() in ('true', 'false'):
             return value.lower() == 'true'
         if not isinstance(value, bool):
-            raise ConfigError(f'{source}: {key}: must be true or false, got {value!r}')
+            raise ConfigError(f'{source}: {key}: must be true or false, got {show(value)}')
         return value
     if kind is str:
         if not isinstance(value, str):
-            raise ConfigError(f'{source}: {key}: must be a string, got {value!r}')
+            raise ConfigError(f'{source}: {key}: must be a string, got {show(value)}')
         if isinstance(lo, tuple) and value not in lo:
-            raise ConfigError(f'{source}: {key}: must be one of {", ".join(lo)}, got {value!r}')
+            raise ConfigError(f'{source}: {key}: must be one of {", ".join(lo)}, got '
+                              f'{show(value)}')
         return value
     num = checks.to_float(value)
     if num is None:
-        raise ConfigError(f'{source}: {key}: must be a number, got {value!r}')
+        raise ConfigError(f'{source}: {key}: must be a number, got {show(value)}')
     if kind is int and not isinstance(value, numbers.Integral) and not num.is_integer():
-        raise ConfigError(f'{source}: {key}: must be an integer, got {value!r}')
+        raise ConfigError(f'{source}: {key}: must be an integer, got {show(value)}')
     if isinstance(value, float) and not math.isfinite(num):
-        raise ConfigError(f'{source}: {key}: must be finite, got {value!r}')
+        raise ConfigError(f'{source}: {key}: must be finite, got {show(value)}')
     if (lo is not None and num < lo) or (hi is not None and num > hi):
-        raise ConfigError(f'{source}: {key}: must be in [{lo}, {hi}], got '
-                          f'{checks.show(value)}')
+        raise ConfigError(f'{source}: {key}: must be in [{lo}, {hi}], got {show(value)}')
     return kind(value)
 
 
+# Floats YAML 1.2 reads but PyYAML's YAML 1.1 reads as strings: 1e-3, 2E5, -1e+400.
+_EXP_FLOAT = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+')
+
+
 def parse_set(text):
-    """Parse one ``--set key=value`` into (key, typed value) using YAML scalars."""
+    """
+    Parse one ``--set key=value`` into (key, typed value) using YAML scalars.
+
+    ``1e-3`` is a float (as in YAML 1.2), text that is not YAML is a string.
+    """
     if '=' not in text:
-        raise ConfigError(f'--set {text}: expected key=value')
+        raise ConfigError(f'--set {show(text)}: expected key=value')
     key, raw = text.split('=', 1)
     key = key.strip()
+    if not key:
+        raise ConfigError(f'--set {show(text)}: empty key; expected key=value')
+    if _EXP_FLOAT.fullmatch(raw.strip()):
+        return key, float(raw)
     try:
         value = checks.load_yaml(raw, f'--set {key}') if raw.strip() else None
     except ConfigError as exc:
@@ -130,19 +162,19 @@ def _check_override(source, key, value, base):
     for i, part in enumerate(parts):
         if not isinstance(node, dict) or part not in node:
             valid = ', '.join(sorted(map(str, node))) if isinstance(node, dict) else '(a leaf)'
-            raise ConfigError(f'{source}: {key}: unknown key {part!r}; valid here: {valid}')
+            raise ConfigError(f'{source}: {key}: unknown key {show(part)}; valid here: {valid}')
         node = node[part]
     if isinstance(node, dict):
-        raise ConfigError(f'{source}: {key}: is a section, got {value!r}; set one of its '
+        raise ConfigError(f'{source}: {key}: is a section, got {show(value)}; set one of its '
                           f'fields: {", ".join(sorted(map(str, node)))}')
     if isinstance(node, list) != isinstance(value, list):
-        raise ConfigError(f'{source}: {key}: must be a {type(node).__name__}, got {value!r}')
+        raise ConfigError(f'{source}: {key}: must be a {type(node).__name__}, got {show(value)}')
     if isinstance(node, (int, float)) and not isinstance(node, bool):
         if not checks.finite(value):
             raise ConfigError(f'{source}: {key}: must be a finite number, got '
-                              f'{checks.show(value)}')
+                              f'{show(value)}')
     elif isinstance(node, str) and not isinstance(value, str):
-        raise ConfigError(f'{source}: {key}: must be a string, got {value!r}')
+        raise ConfigError(f'{source}: {key}: must be a string, got {show(value)}')
     if key.startswith('controllers.'):
         checks.check_control_override(source, key, value)
 
@@ -155,11 +187,11 @@ def resolve(doc, sets=(), source='scenario', bases=None):
     bases = bases or load_bases()
     flat = {k: v[1] for k, v in SCHEMA.items()}
     origin = {}
-    items = [(source, k, v) for k, v in _flatten(doc, source=source).items()]
+    items = [(source, k, v) for k, v in flatten(doc, source=source).items()]
     for pair in sets:   # (key, value) or (source, key, value), e.g. from a params file
         src, key, value = pair if len(pair) == 3 else ('--set', *pair)
         if isinstance(value, dict) and str(key).split('.')[0] in OVERRIDE_SECTIONS:
-            items += [(src, k, v) for k, v in _flatten(value, f'{key}.', src).items()]
+            items += [(src, k, v) for k, v in flatten(value, f'{key}.', src).items()]
         else:
             items.append((src, str(key), value))
     for src, key, value in items:
@@ -170,7 +202,7 @@ def resolve(doc, sets=(), source='scenario', bases=None):
         elif key in SCHEMA:
             flat[key] = coerce(src, key, value)
         else:
-            _unknown(src, key)
+            _unknown(src, key, value)
         origin[key] = src
     _check_model(flat, bases, origin, source)
     return flat
@@ -201,7 +233,7 @@ def load_bases():
         path = config_dir() / name
         doc = checks.read_yaml(path)
         if not isinstance(doc, dict):
-            raise ConfigError(f'{path}: <top level>: must be a mapping, got {doc!r}')
+            raise ConfigError(f'{path}: <top level>: must be a mapping, got {show(doc)}')
         if section is not None:
             if not isinstance(doc.get(section), dict):
                 raise ConfigError(f'{path}: {section}: missing field or not a mapping')
@@ -221,10 +253,10 @@ def find_scenario(name_or_path):
         p = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
         found = p.is_file()
     except OSError as exc:   # e.g. a name too long for the file system
-        raise ConfigError(f'scenario {name_or_path!r}: {exc.strerror or exc}') from None
+        raise ConfigError(f'scenario {show(name_or_path)}: {exc.strerror or exc}') from None
     if not found:
         names = ', '.join(list_scenarios())
-        raise ConfigError(f'scenario {name_or_path!r}: not found; available: {names}')
+        raise ConfigError(f'scenario {show(name_or_path)}: not found; available: {names}')
     return p
 
 

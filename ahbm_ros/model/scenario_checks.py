@@ -9,17 +9,18 @@ dotted key and the value:
   syntax errors or excessive nesting is an error naming the file (and the key and line);
 - :func:`check_plant`: config/plant.yaml with the scenario's ``plant.*`` overrides has
   every field occupant.py reads, of the right shape (number, 2-vector, list of points,
-  string), finite, and within its physical bound (stiffness, damping and friction >= 0;
+  function code), finite, and within its physical bound (stiffness, damping and friction >= 0;
   masses, lengths, inertias, moment arms and time constants > 0; fractions in [0, 1];
   range-of-motion stops increasing);
 - :func:`check_control`: Table A1 with the ``controllers.*`` overrides loads through
-  :func:`ahbm_ros.model.params.load_control_params` and the control period divides every
-  neural delay ``t_de``;
+  :func:`ahbm_ros.model.params.load_control_params`, every neural delay ``t_de`` is at
+  most :data:`MAX_DELAY_S` and the control period divides it;
 - :func:`check_pretension`: a pre-tension command never starts before event time 0.
 """
 import math
 import numbers
 from pathlib import Path
+import reprlib
 
 import yaml
 
@@ -32,30 +33,50 @@ _MERGE_TAG = 'tag:yaml.org,2002:merge'
 class _DuplicateKey(Exception):
     """A mapping of a YAML document repeats a key."""
 
-    def __init__(self, key, line):
-        """Store the repeated key and its 1-based line."""
-        super().__init__(key, line)
-        self.key, self.line = key, line
+    def __init__(self, path, lines):
+        """Store the repeated key's dotted path and the 1-based lines of both occurrences."""
+        super().__init__(path, lines)
+        self.path, self.lines = path, lines
+
+
+def _node_path(node, key):
+    """Return the dotted path of ``key`` in mapping ``node`` (parents set by StrictLoader)."""
+    parts = [str(key)]
+    while getattr(node, 'ahbm_parent', None) is not None:
+        node, index = node.ahbm_parent
+        if isinstance(index, yaml.Node):
+            parts.append(str(index.value) if isinstance(index, yaml.ScalarNode) else '?')
+        elif index is not None:
+            parts[-1] = f'[{index}].{parts[-1]}'
+    return '.'.join(reversed(parts)).replace('.[', '[')
 
 
 class StrictLoader(yaml.SafeLoader):
     """yaml.SafeLoader that refuses duplicate mapping keys instead of keeping the last."""
 
+    def compose_node(self, parent, index):
+        """Compose a node and remember its parent, so a duplicate key has a dotted path."""
+        node = super().compose_node(parent, index)
+        if not hasattr(node, 'ahbm_parent'):   # an alias keeps its first parent
+            node.ahbm_parent = None if parent is None else (parent, index)
+        return node
+
     def construct_mapping(self, node, deep=False):
         """Construct a mapping, raising _DuplicateKey on a repeated key."""
-        seen = set()
+        seen = {}
         if isinstance(node, yaml.MappingNode):
             for key_node, _value in node.value:
                 if key_node.tag == _MERGE_TAG:
                     continue
                 key = self.construct_object(key_node, deep=deep)
+                line = key_node.start_mark.line + 1
                 try:
                     duplicate = key in seen
                 except TypeError:   # unhashable: SafeConstructor reports it
                     continue
                 if duplicate:
-                    raise _DuplicateKey(key, key_node.start_mark.line + 1)
-                seen.add(key)
+                    raise _DuplicateKey(_node_path(node, key), (seen[key], line))
+                seen[key] = line
         return super().construct_mapping(node, deep=deep)
 
 
@@ -66,7 +87,9 @@ def load_yaml(text, source):
     try:
         return yaml.load(text, Loader=StrictLoader)   # noqa: S506 - a SafeLoader subclass
     except _DuplicateKey as exc:
-        raise ConfigError(f'{source}: {exc.key}: duplicate key (line {exc.line})') from None
+        first, again = exc.lines
+        where = f'line {again}' if first == again else f'lines {first} and {again}'
+        raise ConfigError(f'{source}: {exc.path}: duplicate key ({where})') from None
     except yaml.YAMLError as exc:
         detail = ' '.join(str(exc).split())
         raise ConfigError(f'{source}: YAML syntax error: {detail}') from exc
@@ -104,9 +127,20 @@ def to_float(value):
         return None
 
 
+_REPR = reprlib.Repr()   # bounded: a nested alias bomb prints in constant time
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple, _REPR.maxset = 2, 4, 4, 4, 4
+_REPR.maxstring = _REPR.maxother = 20
+
+
 def show(value, limit=60):
-    """Return ``repr(value)``, shortened to about ``limit`` characters."""
-    text = repr(value)
+    """Return ``repr(value)``, shortened to about ``limit`` characters (nesting bounded)."""
+    if not isinstance(value, (str, int, float)):   # containers: bounded depth and width
+        text = _REPR.repr(value)
+        return text if len(text) <= limit else f'{text[:limit - 4]} ...'
+    try:
+        text = repr(value)
+    except ValueError:   # an int beyond Python's int-to-str digit limit
+        return f'<an integer of {value.bit_length()} bits>'
     return text if len(text) <= limit else f'{text[:limit - 20]}...{text[-12:]} ' \
         f'({len(text)} characters)'
 
@@ -146,6 +180,7 @@ PLANT_REQUIRED = tuple(p for spec in (
     'knee_support.{k, c}',
     'belt.{d_ring, buckle, outboard_anchor, stiffness_n, damping_ns_per_m, comfort_n, '
     'lock_accel_mps2}') for p in _expand(spec))
+_CODES = tuple(code for pair in P.FUNCTION_CODES.values() for code in pair)
 SEGMENTS = ('pelvis', 'thigh', 'torso', 'neck', 'head', 'upper_arm', 'forearm', 'hand')
 _VECTORS = {'hand_target', 'rom', 'd_ring', 'buckle', 'outboard_anchor'} | {
     p.rsplit('.', 1)[1] for p in PLANT_REQUIRED if p.startswith('geometry.')} - {
@@ -222,8 +257,8 @@ class _Plant:
         value = self.get(field)
         name = field.rsplit('.', 1)[-1]
         if name == 'code':
-            if not isinstance(value, str) or not value:
-                self.fail(field, 'must be a function code string', value)
+            if value not in _CODES:
+                self.fail(field, f'must be a function code ({", ".join(_CODES)})', value)
         elif name.startswith('points_in_'):
             if not isinstance(value, list) or not value:
                 self.fail(field, 'must be a non-empty list of [x, z] points', value)
@@ -257,7 +292,7 @@ def check_plant(cfg, path, origin=None):
     """
     walk = _Plant(cfg, path, origin or {})
     if not isinstance(cfg, dict):
-        raise ConfigError(f'{path}: <top level>: must be a mapping, got {cfg!r}')
+        raise ConfigError(f'{path}: <top level>: must be a mapping, got {show(cfg)}')
     for name in SEGMENTS:
         walk.segment(name)
     for field in PLANT_REQUIRED:
@@ -265,6 +300,9 @@ def check_plant(cfg, path, origin=None):
 
 
 # ------------------------------------------------------------------ control and pre-tension
+
+
+MAX_DELAY_S = 1.0   # neural delays are tens of ms; the delay line holds t_de / period steps
 
 
 def check_control_override(source, key, value):
@@ -284,10 +322,12 @@ def check_control(flat, controllers, origin, source):
     control = P.load_control_params(overrides=controllers)
     period = flat['control.period_s']
     for i, d in enumerate(control.t_de.tolist()):
+        key = f'controllers.{P.CONTROLLER_TYPE_OF[i]}.t_de'
+        if d > MAX_DELAY_S:
+            raise ConfigError(f'{origin.get(key) or source}: {key}: must be <= {MAX_DELAY_S:g} '
+                              f's (a neural delay), got {show(d)}')
         ratio = d / period
         if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
-            ctype = P.CONTROLLER_TYPE_OF[i]
-            key = f'controllers.{ctype}.t_de'
             src = origin.get('control.period_s') or origin.get(key) or source
             raise ConfigError(
                 f'{src}: control.period_s: must divide every neural delay (Table A1 t_de), '

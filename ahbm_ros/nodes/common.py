@@ -8,6 +8,7 @@ settling), carried in ``header.stamp``; a control step k is stamped
 """
 from array import array
 import bisect
+import contextlib
 import os
 import signal
 import sys
@@ -15,6 +16,7 @@ import sys
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -137,6 +139,69 @@ class StampedInput:
             del self.values[:i - 1]
             i = 1
         return self.values[i]
+
+
+def _within(values, lo, hi):
+    """Return True if every value is in [lo, hi] (False for NaN): one pass, no temporaries."""
+    if len(values) == 1:
+        return lo <= values[0] <= hi
+    return bool(lo <= values.min()) and bool(values.max() <= hi)
+
+
+class InputGate:
+    """
+    Checks of incoming samples: finite, in range, right frame, sane stamp.
+
+    A rejected sample is dropped and counted by reason (reported on /diagnostics);
+    the receiver keeps its last good input.  ``check`` returns None or the reason.
+    """
+
+    def __init__(self, frame_id, max_future_s, max_past_s):
+        """Accept frames ``frame_id``; stamps within [now - max_past_s, now + max_future_s]."""
+        self.frame_id = frame_id
+        self.max_future_ns = int(max_future_s * 1e9)
+        self.max_past_ns = int(max_past_s * 1e9)
+        self.last_ns = {}
+        self.rejected = {}
+        self.last_reason = ''
+
+    def check(self, topic, msg, values, lo, hi, now_ns, stamps=True):
+        """
+        Return None if the sample is good, else why it is rejected (and count it).
+
+        ``stamps=False`` (control-loop topics, keyed by step; frame-less): check only
+        the values and that the stamp is not too far ahead.
+        """
+        t_ns = stamp_ns(msg.header.stamp)
+        kind = reason = None
+        if stamps and msg.header.frame_id != self.frame_id:
+            kind, reason = 'frame_id', f'frame_id {msg.header.frame_id!r}, expected ' \
+                f'{self.frame_id!r}'
+        elif not _within(values, lo, hi):
+            if not np.all(np.isfinite(values)):
+                kind, reason = 'non-finite', 'non-finite value'
+            else:
+                bad = values[(values < lo) | (values > hi)][0]
+                kind, reason = 'range', f'value {bad:g} outside [{lo:g}, {hi:g}]'
+        elif stamps and t_ns < self.last_ns.get(topic, -2**62) - StampedInput.TOL_NS:
+            kind, reason = 'backwards', 'stamp going backwards'
+        elif t_ns > now_ns + self.max_future_ns:
+            kind, reason = 'future', f'stamp {t_ns * 1e-9:.3f} s too far ahead of ' \
+                f't = {now_ns * 1e-9:.3f} s'
+        elif stamps and t_ns < now_ns - self.max_past_ns:
+            kind, reason = 'past', f'stamp {t_ns * 1e-9:.3f} s too old at ' \
+                f't = {now_ns * 1e-9:.3f} s'
+        if reason is None:
+            self.last_ns[topic] = max(t_ns, self.last_ns.get(topic, t_ns))
+            return None
+        key = f'rejected {topic} ({kind})'
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        self.last_reason = f'{topic}: {reason}'
+        return reason
+
+    def total(self):
+        """Return the number of samples rejected so far."""
+        return sum(self.rejected.values())
 
 
 # -- parameters ---------------------------------------------------------------------------
@@ -262,7 +327,12 @@ def spin_until(executor, future, timeout_s=None):
             raise ExternalShutdownException()
         if end is not None and time.monotonic() > end:
             return False
-        executor.spin_until_future_complete(future, timeout_sec=0.1)
+        try:
+            executor.spin_until_future_complete(future, timeout_sec=0.1)
+        except RCLError:
+            if executor.context.ok():
+                raise
+            raise ExternalShutdownException() from None  # shut down while entering a wait
     return True
 
 
@@ -271,10 +341,13 @@ def run_node(node_cls, args=None):
     Run one node in its own process until it finishes, Ctrl-C or SIGTERM; return exit status.
 
     Shutdown is always clean: the node's ``close`` runs (the plant saves its record), the
-    node is destroyed and rclpy shut down.  Status 2 for a configuration error.
+    node is destroyed and rclpy shut down.  Status 1 if the plant diverged, 2 for a
+    configuration error.  The process then ends with ``os._exit``: everything is closed
+    and flushed by then, and the EventsExecutor's C++ destructor can abort ("callbacks
+    remaining") during interpreter teardown, which would turn a clean stop into status -6.
     """
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     status = 0
     try:
         node = node_cls()
@@ -282,6 +355,8 @@ def run_node(node_cls, args=None):
         executor.add_node(node)
         node.get_logger().info('ready')
         spin_until(executor, node.finished)
+        if node.finished.result() is False:
+            status = 1       # the plant diverged (its record is still written)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except AhbmError as exc:
@@ -290,8 +365,24 @@ def run_node(node_cls, args=None):
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the close
             signal.signal(sig, signal.SIG_IGN)
+        release(node, executor)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
+def release(node, executor):
+    """Close and destroy ``node``, detached from ``executor`` first, then shut rclpy down."""
+    try:
         if node is not None:
             node.close()
+    finally:
+        if executor is not None and node is not None:
+            with contextlib.suppress(Exception):
+                executor.remove_node(node)
+        if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+        if executor is not None:
+            with contextlib.suppress(Exception):
+                executor.shutdown()
+        rclpy.try_shutdown(context=node.context if node is not None else None)

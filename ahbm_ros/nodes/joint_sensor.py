@@ -5,12 +5,18 @@ Subscribes ``occupant/controlled_angles`` (sensor_msgs/JointState, names =
 CONTROLLERS, position rad relative to t = 0) and publishes, for each sample
 stamped t, ``occupant/delayed_angles`` = y(t - T_de) per controller (Östh 2014,
 Eq. A9, Table A1 T_de), stamped t.  The delay buffer starts from the settled
-state that ``ahbm_ros.model.loop.settle`` gives in every process, and each
-sample goes through ``neural_delay_step`` exactly as in the batch runner.
+state that ``ahbm_ros.model.loop.settle`` gives in every process, and holds the
+same samples as the batch runner's.
+
+Since every delay is at least d = min(T_de)/period steps, the delayed angles of
+step k are known once sample k - d has arrived: the node publishes step k + d on
+receiving sample k (and steps 0..d-1 at start, from the settled history).  This
+keeps d steps of the loop in flight, which hides the message latency; the
+numbers are unchanged (``neural_delay_read``).
 """
 import numpy as np
 
-from ahbm_ros.model.delay import delay_steps, neural_delay_step
+from ahbm_ros.model.delay import delay_steps, neural_delay_read
 from ahbm_ros.model.params import CONTROLLERS
 from ahbm_ros.nodes import common as C
 
@@ -47,6 +53,7 @@ class JointSensor(C.ModelNode):
             if rows != self.history.shape[0]:
                 self.history = resize_history(self.history, self.k0, rows)
         self.t_de = np.array(t_de)
+        self.lead = int(self.steps.min())
         self.last_k = -1
         self.last_y = np.zeros(N_C)
         self.out = np.zeros(N_C)
@@ -54,9 +61,11 @@ class JointSensor(C.ModelNode):
         self.msg = C.joint_state(CONTROLLERS)
         self.pub = self.create_publisher(type(self.msg), C.DELAYED, C.LOOP_QOS)
         self.create_subscription(type(self.msg), C.ANGLES, self._on_angles, C.LOOP_QOS)
+        for k in range(min(self.lead, self.n_steps)):   # known from the settled history
+            self._publish(k)
 
     def _on_angles(self, msg):
-        """Push sample k and publish the delayed angles of step k."""
+        """Push sample k; publish the delayed angles of step k + lead."""
         k = C.step_of(msg.header.stamp, self.period_ns)
         if k <= self.last_k:
             if k == self.last_k:  # the plant repeated a stalled step: repeat the answer
@@ -66,12 +75,20 @@ class JointSensor(C.ModelNode):
         rows = self.history.shape[0]
         for j in range(max(self.last_k + 1, k - rows), k):
             # Live mode, samples never received: hold the previous one.
-            neural_delay_step(self.history, self.k0 + j, self.last_y, self.steps, self.out)
+            self._push(j, self.last_y)
             self.gaps += 1
-        neural_delay_step(self.history, self.k0 + k, y, self.steps, self.out)
+        self._push(k, y)
         self.last_k = k
         self.last_y = y
-        self.msg.header.stamp = msg.header.stamp
+
+    def _push(self, k, y):
+        self.history[(self.k0 + k) % self.history.shape[0]] = y
+        if k + self.lead < self.n_steps:
+            self._publish(k + self.lead)
+
+    def _publish(self, k):
+        neural_delay_read(self.history, self.k0 + k, self.steps, self.out)
+        self.msg.header.stamp = C.to_stamp(k * self.period_s)
         self.msg.position = C.farray(self.out)
         self.pub.publish(self.msg)
 
@@ -79,6 +96,7 @@ class JointSensor(C.ModelNode):
         """Report the last step and the samples that never arrived."""
         return (1 if self.gaps else 0), f'step {self.last_k}', {
             'last_t_s': f'{self.last_k * self.period_s:.3f}', 'missing_samples': self.gaps,
+            'lead_steps': self.lead,
             't_de_s': ' '.join(f'{d:g}' for d in self.t_de)}
 
 

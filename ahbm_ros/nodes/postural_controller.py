@@ -49,13 +49,18 @@ class PosturalController(C.ModelNode):
         self.vehicle = C.StampedInput()
         self.pending = {}
         self.last_k = -1
-        self.waiting_vehicle = 0
+        self.input_timeout_s = C.declare(self, 'input_timeout_s', 0.5, 'lockstep: vehicle data '
+                                         'missing this long (wall clock) are held (last '
+                                         'sample, 0 before any) and counted', 0.01, 60.0)
+        self.vehicle_hold = False
+        self.wait_since = None
         self.missing_vehicle = 0
         self.msg = C.joint_state(CONTROLLERS)
         from geometry_msgs.msg import AccelStamped
         self.pub = self.create_publisher(type(self.msg), C.CONTROL, C.LOOP_QOS)
         self.create_subscription(type(self.msg), C.DELAYED, self._on_delayed, C.LOOP_QOS)
         self.create_subscription(AccelStamped, C.ACCEL, self._on_accel, C.VEHICLE_QOS)
+        self.create_timer(0.05, self._watchdog, clock=self.steady)
 
     def _declare_parameters(self):
         """Declare the tunables with the scenario's values as defaults."""
@@ -121,16 +126,32 @@ class PosturalController(C.ModelNode):
         self.pending[k] = C.values(msg, 'position', CONTROLLERS)
         self._run_pending()
 
+    def _watchdog(self):
+        """Lockstep: hold the vehicle input when it has been missing for input_timeout_s."""
+        import time
+        if self.pending and self.wait_since is not None and not self.vehicle_hold and \
+                time.monotonic() - self.wait_since > self.input_timeout_s:
+            self.get_logger().warning('no vehicle data: holding the last sample')
+            self.vehicle_hold = True
+            self._run_pending()
+
     def _run_pending(self):
         """Compute and publish u for the queued steps, in order."""
+        import time
         for k in sorted(self.pending):
             t_ns = k * self.period_ns
-            if self.mode == 'lockstep' and not self.vehicle.covers(t_ns):
-                self.waiting_vehicle = k
+            covered = self.vehicle.covers(t_ns)
+            if self.mode == 'lockstep' and not covered and not self.vehicle_hold:
+                if self.wait_since is None:
+                    self.wait_since = time.monotonic()
                 return
+            self.wait_since = None
+            if covered:
+                self.vehicle_hold = False
             accel = self.vehicle.at(t_ns)
-            if accel is None:
+            if accel is None or not covered:
                 self.missing_vehicle += 1
+            if accel is None:
                 accel = 0.0
             u = self.ctl.step(self.pending.pop(k), -accel)
             self.last_k = k
@@ -142,7 +163,8 @@ class PosturalController(C.ModelNode):
     def status(self):
         """Report the last step computed and any wait for vehicle data."""
         waiting = bool(self.pending)
-        msg = f'step {self.last_k}' + (' (waiting for vehicle data)' if waiting else '')
+        msg = f'step {self.last_k}' + (' (vehicle data held)' if self.vehicle_hold else
+                                       ' (waiting for vehicle data)' if waiting else '')
         return (1 if self.missing_vehicle else 0), msg, {
             'last_t_s': f'{self.last_k * self.period_s:.3f}', 'passive': self.PASSIVE,
             'vehicle_samples_missing': self.missing_vehicle, 'queued_steps': len(self.pending)}

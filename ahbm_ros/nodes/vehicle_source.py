@@ -97,6 +97,7 @@ class VehicleSource(C.ModelNode):
     def _on_clock(self, msg):
         """Keep the published window ``lookahead_s`` ahead of the plant's clock."""
         k = C.step_of(msg.clock, self.period_ns)
+        self.next_k = max(self.next_k, k)   # restarted mid-run: the past is of no use
         if self.next_k <= k + self.ahead:
             # Refill in chunks (half a window) so subscribers see few, larger bursts.
             self.publish_until(k + self.ahead + max(self.ahead // 2, 0))

@@ -53,6 +53,8 @@ import yaml
 
 from ahbm_ros.errors import AhbmError, ConfigError
 from ahbm_ros.io.timeseries import atomic_open, atomic_write_bytes, atomic_write_json
+from ahbm_ros.model.scenario import flatten
+from ahbm_ros.model.scenario_checks import read_yaml
 from ahbm_ros.studies import sweep
 
 DEFAULT_SAMPLES = 144
@@ -562,18 +564,6 @@ def write_params(path, values, header=()):
     return Path(path)
 
 
-def _flatten(doc, prefix=''):
-    """Flatten nested mappings to dotted keys."""
-    out = []
-    for key, value in doc.items():
-        path = f'{prefix}{key}'
-        if isinstance(value, dict):
-            out += _flatten(value, path + '.')
-        else:
-            out.append((path, value))
-    return out
-
-
 def params_to_sets(path):
     """
     Return the ``--set`` pairs [(key, value), ...] of a params YAML (a scenario fragment).
@@ -582,16 +572,11 @@ def params_to_sets(path):
     ``' '.join(f'--set {k}={v}' for k, v in params_to_sets(path))`` is the command line.
     """
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read params file ({exc.strerror or exc})') from exc
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ConfigError(f'{path}: not a YAML file ({exc})') from exc
+    doc = read_yaml(path, 'params file')   # strict: binary, duplicate keys, syntax errors
     if not isinstance(doc, dict) or not doc:
         raise ConfigError(f'{path}: a params file must be a non-empty mapping, e.g. '
                           'controllers: {head: {kp: 1.2}}')
-    return _flatten(doc)
+    return list(flatten(doc, source=str(path)).items())
 
 
 def write_tune_csv(path, dims, cases, kinds, predicted, rows):

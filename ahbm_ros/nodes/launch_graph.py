@@ -1,0 +1,279 @@
+"""
+Start the whole node graph without ros2 launch: in one process or one process per node.
+
+``run_in_process`` puts vehicle_source, joint_sensor, a controller and
+occupant_plant on one executor (fastest); ``run_processes`` starts each as
+``python -m ahbm_ros.nodes.<name>`` with a generated ``--params-file`` (what
+``ros2 run`` would do), waits for the plant to finish and stops the rest.  In
+both, Ctrl-C or SIGTERM stops every node within 2 s, and the plant writes what
+it recorded to ``out_dir``.  launch/ahbm.launch.py is the ros2 launch equivalent.
+"""
+import contextlib
+import ctypes
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import yaml
+
+from ahbm_ros.errors import AhbmError
+
+CONTROLLERS = ('postural_controller', 'passive_controller')
+STOP_S = 2.0
+
+
+def _node_classes(controller):
+    from ahbm_ros.nodes.joint_sensor import JointSensor
+    from ahbm_ros.nodes.occupant_plant import OccupantPlant
+    from ahbm_ros.nodes.passive_controller import PassiveController
+    from ahbm_ros.nodes.postural_controller import PosturalController
+    from ahbm_ros.nodes.vehicle_source import VehicleSource
+    ctl = {'postural_controller': PosturalController, 'passive_controller': PassiveController}
+    if controller not in ctl:
+        raise AhbmError(f'controller: must be one of {", ".join(ctl)}, got {controller!r}')
+    return VehicleSource, JointSensor, ctl[controller], OccupantPlant
+
+
+class Graph:
+    """
+    The four nodes on one executor in this process (``run_in_process``, tests).
+
+    ``spin(until)`` spins until ``until()`` is true, the plant finishes or a shutdown;
+    ``add``/``remove`` put a node in or take it out mid-run (a swapped or killed node).
+    """
+
+    def __init__(self, flat, mode='lockstep', out_dir=None, vehicle=None,
+                 controller='postural_controller', executor=None, plant_params=None):
+        """Create the context, the nodes (each settles the model) and the executor."""
+        import rclpy
+        from rclpy.parameter import Parameter
+        from ahbm_ros.nodes import common as C
+        source_cls, sensor_cls, ctl_cls, plant_cls = _node_classes(controller)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.nodes = []
+        self.mode_param = Parameter('mode', value=mode)
+        plant_p = [self.mode_param] + [Parameter(k, value=v)
+                                       for k, v in (plant_params or {}).items()]
+        if out_dir:
+            plant_p.append(Parameter('out_dir', value=str(out_dir)))
+        try:
+            self.executor = C.make_executor(executor, context=self.context)
+            self.add(source_cls(flat, vehicle=vehicle, **self.node_args()))
+            for cls in (sensor_cls, ctl_cls):
+                self.add(cls(flat, **self.node_args()))
+            self.plant = plant_cls(flat, context=self.context, parameter_overrides=plant_p)
+            self.add(self.plant)
+        except BaseException:
+            self.close()
+            raise
+
+    def node_args(self):
+        """Keyword arguments of a node joining this graph (context and mode)."""
+        return {'context': self.context, 'parameter_overrides': [self.mode_param]}
+
+    def add(self, node):
+        """Add a node to the running graph; return it."""
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def remove(self, node):
+        """Take a node out of the graph and destroy it (as if its process died)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
+    def spin(self, until=None, timeout_s=None, progress=None):
+        """Spin until ``until()`` or the plant is done; return False on timeout."""
+        import time
+        from ahbm_ros.nodes import common as C
+        end = None if timeout_s is None else time.monotonic() + timeout_s
+        while not self.plant.finished.done() and not (until and until()):
+            if end is not None and time.monotonic() > end:
+                return False
+            C.spin_until(self.executor, self.plant.finished, timeout_s=0.05 if until else 0.2)
+            if progress:
+                progress(self.plant.k, self.plant.n_steps)
+        return True
+
+    def close(self):
+        """Close (the plant writes its record) and destroy every node; shut the context."""
+        import rclpy
+        try:
+            for node in self.nodes:
+                node.close()
+        finally:
+            for node in self.nodes:
+                if hasattr(self, 'executor'):
+                    self.executor.remove_node(node)
+                node.destroy_node()
+            self.nodes = []
+            if hasattr(self, 'executor'):
+                self.executor.shutdown()
+            rclpy.try_shutdown(context=self.context)
+
+
+def run_in_process(flat, mode='lockstep', out_dir=None, vehicle=None,
+                   controller='postural_controller', progress=None, executor=None,
+                   plant_params=None):
+    """
+    Run the graph on one executor until the plant finishes; return (result, stats, interrupted).
+
+    ``progress(done, total)`` is called about 5 times a second.  On Ctrl-C or SIGTERM the
+    plant's record so far is returned (and written), its error saying where it stopped.
+    """
+    from rclpy.executors import ExternalShutdownException
+    graph = Graph(flat, mode, out_dir, vehicle, controller, executor, plant_params)
+    interrupted = False
+    try:
+        graph.spin(progress=progress)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+    finally:
+        old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            graph.close()    # a second signal must not cut the plant's write
+        finally:
+            for s, h in old.items():
+                signal.signal(s, signal.SIG_DFL if h is None else h)
+    return graph.plant.result(), graph.plant.graph_stats(), interrupted
+
+
+def write_params(path, flat, mode, out_dir=None, vehicle_npz=None, plant_params=None):
+    """
+    Write the graph's ROS parameters file (``--ros-args --params-file``); return its path.
+
+    The resolved scenario goes next to it as ``<name>.yaml`` so every node loads exactly
+    the same keys.
+    """
+    path = Path(path)
+    scenario = path.with_name(f'{flat["name"]}.yaml')
+    doc = {k: v for k, v in flat.items()}
+    scenario.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    common = {'scenario': str(scenario), 'mode': mode}
+    params = {'/**': {'ros__parameters': common}}
+    plant = dict(plant_params or {})
+    if out_dir:
+        plant['out_dir'] = str(Path(out_dir).resolve())
+    if plant:
+        params['/**/occupant_plant'] = {'ros__parameters': plant}
+    if vehicle_npz:
+        params['/**/vehicle_source'] = {'ros__parameters': {'vehicle_series': str(vehicle_npz)}}
+    path.write_text(yaml.safe_dump(params, sort_keys=False), encoding='utf-8')
+    return path
+
+
+def _die_with_parent():
+    """Child processes get SIGTERM if the launcher dies (even by kill -9): no orphans."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+def stop_all(procs, timeout_s=STOP_S):
+    """SIGTERM every live process, SIGKILL whatever is left after timeout_s."""
+    for p in procs:
+        if p.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                p.send_signal(signal.SIGTERM)
+    end = time.monotonic() + timeout_s
+    for p in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(max(0.0, end - time.monotonic()))
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def run_processes(flat, mode='lockstep', out_dir=None, vehicle=None,
+                  controller='postural_controller', progress=None, plant_params=None,
+                  log=None):
+    """
+    Run each node in its own process; return the plant's exit status.
+
+    The plant writes ``out_dir``.  ``progress(done, total)`` follows the plant's
+    /diagnostics.  Node output goes to ``log`` (a file object; default: inherited).
+    """
+    _node_classes(controller)
+    with tempfile.TemporaryDirectory(prefix='ahbm-launch-') as tmp:
+        npz = None
+        if vehicle is not None:
+            from ahbm_ros.nodes.vehicle_source import save_series_npz
+            npz = Path(tmp) / 'vehicle.npz'
+            save_series_npz(vehicle, npz)
+        params = write_params(Path(tmp) / 'params.yaml', flat, mode, out_dir, npz, plant_params)
+        names = ('vehicle_source', 'joint_sensor', controller, 'occupant_plant')
+        procs = []
+        stopping = {}
+
+        def on_signal(sig, _frame):
+            stopping['sig'] = sig
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            for name in names:
+                procs.append(subprocess.Popen(
+                    [sys.executable, '-m', f'ahbm_ros.nodes.{name}', '--ros-args',
+                     '--params-file', str(params)], preexec_fn=_die_with_parent,
+                    stdout=log, stderr=subprocess.STDOUT if log else None,
+                    start_new_session=True))
+            watch = _Progress(flat, progress) if progress else None
+            plant = procs[-1]
+            while plant.poll() is None and not stopping:
+                if watch:
+                    watch.poll(0.2)
+                else:
+                    time.sleep(0.05)
+            if watch:
+                watch.close()
+        finally:
+            stop_all(procs)
+            for s, h in old.items():
+                signal.signal(s, h)
+        if stopping:
+            raise KeyboardInterrupt
+        return plant.returncode
+
+
+class _Progress:
+    """Follow the plant's /diagnostics (t_s) from the launcher, at 1 Hz: no load on the loop."""
+
+    def __init__(self, flat, progress):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.signals import SignalHandlerOptions
+        from ahbm_ros.nodes import common as C
+        self.progress = progress
+        self.period = float(flat['control.period_s'])
+        self.total = int(round(flat['sim.end_s'] / self.period)) + 1
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('ahbm_launch', context=self.context,
+                                      start_parameter_services=False)
+        self.node.create_subscription(DiagnosticArray, C.DIAGNOSTICS, self._on_diag,
+                                      C.OUTPUT_QOS)
+        from rclpy.executors import SingleThreadedExecutor
+        self.ex = SingleThreadedExecutor(context=self.context)
+        self.ex.add_node(self.node)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name.endswith('occupant_plant'):
+                for kv in st.values:
+                    if kv.key == 't_s':
+                        done = int(round(float(kv.value) / self.period))
+                        self.progress(min(done, self.total), self.total)
+
+    def poll(self, timeout_s):
+        """Handle diagnostics for up to timeout_s."""
+        self.ex.spin_once(timeout_sec=timeout_s)
+
+    def close(self):
+        """Destroy the watcher's node and context."""
+        self.node.destroy_node()
+        self.ex.shutdown()
+        import rclpy
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,391 @@
+"""
+occupant_plant: muscles, body and restraints; owns event time and records the run.
+
+Each control step k (docs/ARCHITECTURE.md, batch loop order) it publishes /clock
+= t_k and ``occupant/controlled_angles`` y_k, takes the control u_k
+(``occupant/control``) and the vehicle inputs at t_k, and calls ``plant_step``
+then ``write_row`` exactly as ``ahbm_ros.model.loop.run_steps`` does, so a
+lockstep run equals ``ahbm run``.  The record's ``delayed_*`` columns come from
+the plant's own copy of the neural delay (the model's, as joint_sensor's), which
+saves a message per step.
+
+Modes (parameter ``mode``):
+
+- lockstep: step k+1 only after u_k has arrived.  Once the loop has run, a
+  control missing for ``control_timeout_s`` (wall) puts the plant in *fallback*:
+  it steps at real-time pace with u = 0, so activations decay from their last
+  values to the co-contraction level (activation dynamics, T_nad), publishes
+  ERROR on /diagnostics, and resumes the loop as soon as a control for the
+  current step arrives (a restarted controller or joint_sensor).  Vehicle data
+  missing for ``input_timeout_s`` are held (last sample; 0 before any) and flagged.
+- live: after the first control, steps are paced by the wall clock at the control
+  rate with the latest control (zero-order hold); late controls are counted, and
+  the same fallback applies when none arrives for ``control_timeout_s``.
+
+Bad inputs (non-finite, out of range, wrong frame, stamps backwards, too old or
+too far ahead) are rejected, counted and reported; the last good input is kept.
+On finish, fault, Ctrl-C or SIGTERM the record is written to ``out_dir`` (if set)
+as an ``ahbm run`` folder, atomically.
+"""
+import time
+
+import numpy as np
+
+from ahbm_ros.model.params import CONTROLLERS
+from ahbm_ros.nodes import common as C
+from ahbm_ros.nodes.messages import PlantOutputs
+
+
+class OccupantPlant(C.ModelNode):
+    """The plant node; ``result()`` returns the run recorded so far."""
+
+    def __init__(self, flat=None, **kwargs):
+        """Build and settle the plant, declare parameters, publish step 0."""
+        super().__init__('occupant_plant', flat, sim_time=False, **kwargs)
+        from ahbm_ros.model import loop
+        self._declare_parameters()
+        self.setup = loop.build(self.flat)
+        self.setup.co_contraction[:] = self.co_contraction
+        self.history, self.angle_ref, self.lm0, self.k0 = loop.settle(self.setup)
+        self.delayed_now = np.zeros(len(CONTROLLERS))
+        n_cols = len(self.setup.columns)
+        self.out = np.full((self.n_steps, n_cols), np.nan)
+        self.diag = np.zeros(_n_diag(self.setup))
+        self.first = np.zeros_like(self.diag)
+        self.landmarks = np.empty((3, 2))
+        self.angles = np.empty(len(CONTROLLERS))
+        self.rates = np.empty(len(CONTROLLERS))
+        self.k = 0
+        self.error = ''
+        self.wall_start = time.perf_counter()
+        self.controls = {}
+        self.last_u = np.zeros(len(CONTROLLERS))
+        self.last_ref = np.zeros(len(CONTROLLERS))
+        self.accel, self.pretension = C.StampedInput(), C.StampedInput()
+        self.gate = C.InputGate(self.frame_id, self.max_future_s, self.max_past_s)
+        self.stats = dict(late_controls=0, fallback_steps=0, vehicle_held_steps=0,
+                          overruns=0)
+        self.started = False        # a control has arrived: the loop is closed
+        self.fallback = False
+        self.vehicle_hold = False
+        self.last_control_wall = self.wait_since = time.monotonic()
+        self.t0_wall = None
+        self.tick_late_s = []
+        self.outputs = PlantOutputs(self, self.setup.columns, self.setup.occ.tree.parent,
+                                    self.frame_id)
+        self._subscribe()
+        self.create_timer(0.05, self._watchdog, clock=self.steady)
+        self._pace = None
+        self._observe_and_publish()
+
+    def _declare_parameters(self):
+        """Declare the plant's parameters (plant options beyond these: ``set``)."""
+        d = C.declare
+        self.out_dir = d(self, 'out_dir', '', 'write the run folder here on finish, fault or '
+                         'shutdown (as ahbm run --out); empty: do not write', read_only=True)
+        self.co_contraction = d(self, 'co_contraction', float(self.flat['control.co_contraction']),
+                                'co-contraction added to every muscle group (Table A2), '
+                                'changeable at run time', 0.0, 1.0)
+        self.control_timeout_s = d(self, 'control_timeout_s', 0.5, 'no control for this long '
+                                   '(wall clock, once the loop runs): fallback', 0.01, 60.0)
+        self.input_timeout_s = d(self, 'input_timeout_s', 0.5, 'lockstep: vehicle data missing '
+                                 'this long (wall clock) are held', 0.01, 60.0)
+        self.landmark_every = d(self, 'landmark_every', 1, 'publish the landmarks every n '
+                                'steps (1 = every control period)', 1, 100000, read_only=True)
+        self.output_every = d(self, 'output_every', 10, 'publish joint states, muscles and '
+                              'restraint forces every n steps', 1, 100000, read_only=True)
+        self.clock_every = d(self, 'clock_every', 10, 'publish /clock every n steps (the loop '
+                             'topics carry their own stamps)', 1, 100000, read_only=True)
+        self.marker_every = d(self, 'marker_every', 20, 'publish the stick figure every n '
+                              'steps', 1, 100000, read_only=True)
+        self.vehicle_source = d(self, 'vehicle_source', '', 'where the vehicle data come from, '
+                                'for the summary (e.g. a bag path)', read_only=True) or None
+        self.frame_id = d(self, 'frame_id', C.FRAME_ID, 'frame of the vehicle inputs and the '
+                          'outputs (REP-103 vehicle frame)', read_only=True)
+        self.max_accel = d(self, 'max_accel_mps2', 30.0, 'reject vehicle acceleration samples '
+                           'beyond +-this', 1.0, 200.0, read_only=True)
+        self.max_pretension = d(self, 'max_pretension_n', 5000.0, 'reject pre-tension samples '
+                                'outside [0, this]', 1.0, 20000.0, read_only=True)
+        self.max_control = d(self, 'max_control', 100.0, 'reject controls with |u| or |r| '
+                             'beyond this', 1.0, 1e6, read_only=True)
+        self.max_future_s = d(self, 'max_future_s', 2.0, 'reject input stamps this far ahead '
+                              'of the plant time', 0.0, 60.0, read_only=True)
+        self.max_past_s = d(self, 'max_past_s', 1.0, 'reject input stamps this far behind '
+                            'the plant time', 0.0, 60.0, read_only=True)
+        self.add_post_set_parameters_callback(self._on_parameters)
+
+    def _on_parameters(self, params):
+        for p in params:
+            if p.name == 'co_contraction' and hasattr(self, 'setup'):
+                self.setup.co_contraction[:] = p.value
+
+    def _subscribe(self):
+        from geometry_msgs.msg import AccelStamped, WrenchStamped
+        js = type(self.outputs.angles_msg)
+        self.create_subscription(js, C.CONTROL, self._on_control, C.LOOP_QOS)
+        self.create_subscription(AccelStamped, C.ACCEL, self._on_accel, C.VEHICLE_QOS)
+        self.create_subscription(WrenchStamped, C.PRETENSION, self._on_pretension,
+                                 C.VEHICLE_QOS)
+
+    # -- inputs -------------------------------------------------------------------------
+
+    def _now_ns(self):
+        return self.k * self.period_ns
+
+    def _on_control(self, msg):
+        try:
+            u = C.values(msg, 'effort', CONTROLLERS)
+            r = C.values(msg, 'position', CONTROLLERS)
+        except C.AhbmError as exc:
+            return self._reject(C.CONTROL, str(exc))
+        lim = self.max_control
+        if self.gate.check(C.CONTROL, msg, np.concatenate((u, r)), -lim, lim, self._now_ns(),
+                           stamps=False) is None:
+            k = C.step_of(msg.header.stamp, self.period_ns)
+            if k >= self.k:
+                self.controls[k] = (u, r)
+            self.last_control_wall = time.monotonic()
+            self.started = True
+            if self.fallback and self.mode == 'lockstep':
+                self._set_fallback(False)   # the controller is back: wait for u_k again
+            self._advance()
+
+    def _on_accel(self, msg):
+        self._vehicle(C.ACCEL, msg, msg.accel.linear.x, -self.max_accel, self.max_accel,
+                      self.accel)
+
+    def _on_pretension(self, msg):
+        self._vehicle(C.PRETENSION, msg, msg.wrench.force.x, 0.0, self.max_pretension,
+                      self.pretension)
+
+    def _vehicle(self, topic, msg, value, lo, hi, store):
+        if self.gate.check(topic, msg, np.array([value]), lo, hi, self._now_ns()) is None:
+            store.push(C.stamp_ns(msg.header.stamp), float(value))
+            self._advance()
+
+    def _reject(self, topic, reason):
+        key = f'rejected {topic} (fields)'
+        self.gate.rejected[key] = self.gate.rejected.get(key, 0) + 1
+        self.gate.last_reason = f'{topic}: {reason}'
+
+    # -- stepping -------------------------------------------------------------------------
+
+    def _ready(self, k):
+        t_ns = k * self.period_ns
+        vehicle = self.vehicle_hold or (self.accel.covers(t_ns) and self.pretension.covers(t_ns))
+        return k in self.controls and vehicle
+
+    def _advance(self):
+        """Lockstep: run every step whose inputs are all here."""
+        if self.mode != 'lockstep' or self.finished.done():
+            return
+        while self.k < self.n_steps and self._ready(self.k):
+            u, r = self.controls.pop(self.k)
+            self._step(u, r)
+            self.wait_since = time.monotonic()
+
+    def _step(self, u, reference):
+        """Advance step k -> k+1 with these inputs; record and publish row k."""
+        from ahbm_ros.model import loop
+        from ahbm_ros.model.delay import neural_delay_step
+        from ahbm_ros.model.occupant import COORDS
+        from ahbm_ros.model.plant import STOP_MARGIN_RAD, check_state, describe_fault, plant_step
+        s, k = self.setup, self.k
+        if k == 0:
+            self.loop_start = time.perf_counter()
+        t_ns = k * self.period_ns
+        accel = self.accel.at(t_ns)
+        pt = self.pretension.at(t_ns)
+        if self.vehicle_hold:
+            if self.accel.covers(t_ns) and self.pretension.covers(t_ns):
+                self.vehicle_hold = False   # the vehicle data are back
+            else:
+                self.stats['vehicle_held_steps'] += 1
+        accel, pt = (0.0 if accel is None else accel), (0.0 if pt is None else pt)
+        self.last_u, self.last_ref = u, reference
+        delayed = neural_delay_step(self.history, self.k0 + k, self.angles, s.steps,
+                                    self.delayed_now)
+        plant_step(s.occ, s.state, u, s.co_contraction, accel, pt, self.period_s, self.diag,
+                   self.first)
+        row = self.out[k]
+        loop.write_row(row, k * self.period_s, accel, pt, self.angles, self.rates, delayed,
+                       reference, u, s.state, self.first, s.contact_kind, s.grip_kind,
+                       self.landmarks, self.lm0)
+        self._publish_row(k, row)
+        fault = check_state(s.occ, s.state, STOP_MARGIN_RAD)
+        self.k = k + 1
+        for old in [j for j in self.controls if j < self.k]:
+            del self.controls[old]
+        if fault:
+            self.error = (f'plant diverged at step {k} (t = {k * self.period_s:.4f} s): '
+                          f'{describe_fault(int(fault), COORDS)}; outputs kept up to that step')
+            self.get_logger().error(self.error)
+        if fault or self.k >= self.n_steps:
+            self._finish()
+            return
+        self._observe_and_publish()
+
+    def _observe_and_publish(self):
+        from ahbm_ros.model.plant import observe
+        s = self.setup
+        observe(s.occ, s.state, self.angle_ref, self.landmarks, self.angles, self.rates)
+        self.outputs.clock_and_angles(self.k * self.period_s, self.angles, self.rates,
+                                      self.k % self.clock_every == 0)
+
+    def _publish_row(self, k, row):
+        stamp = C.to_stamp(k * self.period_s)
+        out = self.outputs
+        if k % self.landmark_every == 0:
+            out.landmarks(row, stamp)
+        if k % self.output_every == 0:
+            out.state(row, self.setup.state.qd, stamp)
+        if k % self.marker_every == 0:
+            from ahbm_ros.model.plant import body_origins
+            out.markers_of(body_origins(self.setup.occ, self.setup.state), row, stamp)
+
+    def _finish(self):
+        if self._pace is not None:
+            self._pace.cancel()
+        self.wall_s = time.perf_counter() - self.wall_start
+        if not self.finished.done():
+            self.finished.set_result(not self.error)
+        self.publish_diagnostics()
+
+    # -- timing: watchdog, fallback and live pacing ---------------------------------------
+
+    def _watchdog(self):
+        """Detect missing inputs (timeouts), start live pacing, revive a stalled loop."""
+        if self.finished.done():
+            return
+        now = time.monotonic()
+        if self.mode == 'live' and self.t0_wall is None and self.started:
+            self.t0_wall = time.perf_counter() - self.k * self.period_s
+            self._pace = self.create_timer(self.period_s, self._tick, clock=self.steady)
+            return
+        if self.mode == 'lockstep' and now - self.wait_since > self.input_timeout_s:
+            t_ns = self.k * self.period_ns
+            held = not (self.accel.covers(t_ns) and self.pretension.covers(t_ns))
+            if held and self.started and not self.vehicle_hold:
+                self.get_logger().warning(f'no vehicle data for t = {t_ns * 1e-9:.3f} s: '
+                                          'holding the last sample')
+                self.vehicle_hold = True
+                self._advance()
+        if self.started and not self.fallback and \
+                now - self.last_control_wall > self.control_timeout_s and \
+                (self.mode == 'live' or now - self.wait_since > self.control_timeout_s):
+            self._set_fallback(True)
+        if self.mode == 'lockstep' and now - self.wait_since > 0.25:
+            self.outputs.clock_and_angles(self.k * self.period_s, self.angles, self.rates)
+
+    def _set_fallback(self, on):
+        self.fallback = on
+        if on:
+            self.get_logger().error(f'no control for {self.control_timeout_s:g} s at t = '
+                                    f'{self.k * self.period_s:.3f} s: fallback (u = 0, '
+                                    'activations decay to co-contraction)')
+            if self.mode == 'lockstep':
+                self.t0_wall = time.perf_counter() - self.k * self.period_s
+                self._pace = self.create_timer(self.period_s, self._tick, clock=self.steady)
+        else:
+            self.get_logger().info(f'control back at t = {self.k * self.period_s:.3f} s')
+            self.wait_since = time.monotonic()
+            if self.mode == 'lockstep' and self._pace is not None:
+                self._pace.cancel()
+                self.destroy_timer(self._pace)
+                self._pace = None
+        self.publish_diagnostics()
+
+    def _tick(self):
+        """Wall-clock pacing (live mode, or lockstep fallback): run the steps now due."""
+        now = time.perf_counter()
+        due = int((now - self.t0_wall) / self.period_s)
+        self.tick_late_s.append(now - (self.t0_wall + due * self.period_s))
+        if due - self.k > 1:
+            self.stats['overruns'] += 1
+        while self.k < min(due, self.n_steps) and not self.finished.done():
+            if self.mode == 'lockstep' and not self.fallback:
+                return
+            k = self.k
+            if time.monotonic() - self.last_control_wall > self.control_timeout_s:
+                if not self.fallback:
+                    self._set_fallback(True)
+            elif self.fallback and self.mode == 'live':
+                self._set_fallback(False)
+            if self.fallback:
+                self.stats['fallback_steps'] += 1
+                u, r = np.zeros(len(CONTROLLERS)), self.last_ref
+            elif k in self.controls:
+                u, r = self.controls[k]
+            else:
+                self.stats['late_controls'] += 1
+                u, r = self.last_u, self.last_ref
+            self._step(u, r)
+
+    # -- reporting ------------------------------------------------------------------------
+
+    def graph_stats(self):
+        """Return the run's timing and input-quality figures (summary.json 'graph')."""
+        late = np.array(self.tick_late_s[1:]) if len(self.tick_late_s) > 1 else np.zeros(1)
+        loop_s = time.perf_counter() - self.loop_start if self.k else 0.0
+        if self.finished.done():
+            loop_s = self.wall_s - (self.loop_start - self.wall_start)
+        return {'mode': self.mode, 'steps': self.k, 'loop_wall_s': loop_s,
+                'real_time_factor': self.k * self.period_s / loop_s if loop_s else 0.0,
+                **self.stats,
+                'rejected_inputs': self.gate.total(), **self.gate.rejected,
+                'tick_late_p50_ms': float(np.percentile(late, 50) * 1e3),
+                'tick_late_p99_ms': float(np.percentile(late, 99) * 1e3)}
+
+    def status(self):
+        """Return the /diagnostics level, message and values."""
+        if self.error:
+            level, msg = 2, self.error
+        elif self.fallback:
+            level, msg = 2, 'no control: fallback (u = 0, activations decay to co-contraction)'
+        elif not self.started:
+            level, msg = 1, 'waiting for the first control (joint_sensor, controller)'
+        elif self.vehicle_hold or self.gate.total() or self.stats['late_controls']:
+            level = 1
+            msg = self.gate.last_reason or ('vehicle input held' if self.vehicle_hold
+                                            else 'late controls')
+        else:
+            level, msg = 0, 'done' if self.finished.done() else 'running'
+        values = {'t_s': f'{self.k * self.period_s:.3f}', **self.graph_stats()}
+        if self.gate.last_reason:
+            values['last_rejected'] = self.gate.last_reason
+        return level, msg, values
+
+    def result(self):
+        """Return the run recorded so far as a ``loop.RunResult``."""
+        from ahbm_ros.model.loop import RunResult
+        done = self.k
+        error = self.error or ('' if done >= self.n_steps else
+                               f'interrupted at step {done} (t = {done * self.period_s:.3f} s); '
+                               'outputs kept up to that step')
+        rows = self.out[:max(done, 1)]
+        cols = {name: rows[:, i].copy() for i, name in enumerate(self.setup.columns)}
+        wall = getattr(self, 'wall_s', time.perf_counter() - self.wall_start)
+        return RunResult(cols, float(self.flat['pulse.onset_s']), self.flat, wall, error)
+
+    def close(self):
+        """Write the run folder (if ``out_dir``): full report when complete, data otherwise."""
+        if not self.out_dir or getattr(self, '_written', False):
+            return
+        from ahbm_ros.io.outputs import write_run
+        self._written = True
+        write_run(self.result(), self.out_dir, plots=self.k >= self.n_steps,
+                  vehicle_source=self.vehicle_source, extra={'graph': self.graph_stats()})
+
+
+def _n_diag(setup):
+    from ahbm_ros.model.plant import n_diag
+    return n_diag(setup.occ)
+
+
+def main(args=None):
+    """Run ``ros2 run ahbm_ros occupant_plant``."""
+    return C.run_node(OccupantPlant, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,222 @@
+"""
+The ROS 2 node graph (ahbm_ros.nodes): equals the batch runner, swappable, visible, stoppable.
+
+Every test runs in its own ROS_DOMAIN_ID with localhost-only discovery (ros_domain).
+"""
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ahbm_ros.model import loop
+from ahbm_ros.model.scenario import load_scenario
+from ahbm_ros.nodes import common as C
+from ahbm_ros.nodes.launch_graph import Graph, run_in_process
+
+NAME = 'aeb_driver_standard'
+SHORT = [('sim.end_s', 0.6), ('sim.settle_s', 0.4), ('pulse.onset_s', 0.1)]
+REPO = Path(__file__).resolve().parents[1]
+# The topics and types the README's topic table documents.
+DOCUMENTED = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/vehicle/accel': 'geometry_msgs/msg/AccelStamped',
+    '/vehicle/belt_pretension': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/controlled_angles': 'sensor_msgs/msg/JointState',
+    '/occupant/delayed_angles': 'sensor_msgs/msg/JointState',
+    '/occupant/control': 'sensor_msgs/msg/JointState',
+    '/occupant/joint_states': 'sensor_msgs/msg/JointState',
+    '/occupant/muscles': 'sensor_msgs/msg/JointState',
+    '/occupant/landmarks/head_cg': 'geometry_msgs/msg/PointStamped',
+    '/occupant/landmarks/head_cg/displacement': 'geometry_msgs/msg/PointStamped',
+    '/occupant/landmarks/t1': 'geometry_msgs/msg/PointStamped',
+    '/occupant/landmarks/sternum': 'geometry_msgs/msg/PointStamped',
+    '/occupant/belt/shoulder': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/belt/lap': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/seat/pan': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/seat/back': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/steering_wheel': 'geometry_msgs/msg/WrenchStamped',
+    '/occupant/markers': 'visualization_msgs/msg/MarkerArray',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+def _env():
+    return {**os.environ, 'PYTHONPATH': str(REPO)}
+
+
+def _peak(columns, name='head_cg_dx_m'):
+    return float(np.max(columns[name]))
+
+
+def test_lockstep_graph_equals_batch(ros_domain):
+    """Issue 4: aeb_driver_standard through the graph = ahbm run (< 1e-9 m); here exactly."""
+    flat = load_scenario(NAME)
+    batch = loop.run(flat)
+    result, stats, interrupted = run_in_process(flat)
+    assert not interrupted and not result.error and stats['steps'] == len(batch.columns['t_s'])
+    diff = np.max(np.abs(result.columns['head_cg_dx_m'] - batch.columns['head_cg_dx_m']))
+    assert diff < 1e-9
+    assert _peak(batch.columns) > 0.1            # a real braking response was compared
+    for name, col in batch.columns.items():     # every signal, not just the head
+        np.testing.assert_array_equal(result.columns[name], col, err_msg=name)
+    assert stats['late_controls'] == stats['fallback_steps'] == stats['rejected_inputs'] == 0
+
+
+def test_passive_controller_swap_moves_more(ros_domain):
+    """Issue 4: passive_controller replaces postural_controller; the head moves farther."""
+    flat = load_scenario(NAME, [('sim.end_s', 1.2)])
+    active, _, _ = run_in_process(flat)
+    passive, stats, _ = run_in_process(flat, controller='passive_controller')
+    assert not passive.error and stats['steps'] == len(active.columns['t_s'])
+    assert np.all(passive.columns['u_head'] == 0.0)
+    assert np.max(np.abs(active.columns['u_head'])) > 0.01
+    # Feedback resists the forward motion (Östh 2014: active < passive excursion).
+    assert _peak(passive.columns) > 1.15 * _peak(active.columns)
+    assert np.max(passive.columns['angle_head_rad']) > np.max(active.columns['angle_head_rad'])
+
+
+def test_runtime_gain_change_validated(ros_domain):
+    """Gains change at run time; a bad value is rejected with a reason, the old one kept."""
+    from rclpy.parameter import Parameter
+    flat = load_scenario(NAME, SHORT)
+    graph = Graph(flat)
+    try:
+        ctl = graph.nodes[2]
+        kp0 = ctl.ctl.kp.copy()
+        bad = ctl.set_parameters([Parameter('head.kp', value=-1.0)])[0]
+        assert not bad.successful and 'head.kp' in bad.reason and '-1' in bad.reason
+        nan = ctl.set_parameters([Parameter('head.kp', value=float('nan'))])[0]
+        assert not nan.successful and 'head.kp' in nan.reason and 'nan' in nan.reason
+        tf = ctl.set_parameters([Parameter('head.t_f', value=0.0)])[0]
+        assert not tf.successful
+        np.testing.assert_array_equal(ctl.ctl.kp, kp0)
+        ok = ctl.set_parameters([Parameter('head.kp', value=2.5)])[0]
+        assert ok.successful and ctl.ctl.kp[0] == 2.5 and ctl.ctl.kp[1] == kp0[1]
+        assert graph.spin(timeout_s=60)
+        assert not graph.plant.result().error
+    finally:
+        graph.close()
+
+
+def _launch(args, **kw):
+    return subprocess.Popen([sys.executable, '-m', 'ahbm_ros.cli', 'launch', *args],
+                            env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kw)
+
+
+def test_ahbm_launch_processes_writes_run_folder_equal_to_batch(ros_domain, tmp_path):
+    """`ahbm launch` (a process per node) writes the ahbm run folder, with batch numbers."""
+    out = tmp_path / 'graph'
+    sets = [a for k, v in SHORT for a in ('--set', f'{k}={v}')]
+    proc = _launch([NAME, *sets, '--out', str(out), '--quiet'])
+    _stdout, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    doc = json.loads((out / 'summary.json').read_text())
+    assert doc['error'] is None and doc['graph']['steps'] == 601
+    assert doc['graph']['mode'] == 'lockstep' and doc['graph']['fallback_steps'] == 0
+    from ahbm_ros.io.timeseries import read_csv
+    cols = read_csv(out / 'timeseries.csv')
+    batch = loop.run(load_scenario(NAME, SHORT))
+    diff = np.max(np.abs(np.asarray(cols['head_cg_dx_m']) - batch.columns['head_cg_dx_m']))
+    assert diff < 1e-9
+    assert (out / 'plots.png').is_file() and (out / 'report.html').is_file()
+    assert not _node_processes(), 'node processes left behind'
+
+
+def _node_processes():
+    """Return the command lines of running ahbm_ros node processes (this test's children)."""
+    found = []
+    for pid in os.listdir('/proc'):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        text = b' '.join(cmd).decode(errors='replace')
+        if 'ahbm_ros.nodes.' in text and 'ahbm-launch-' in text:
+            found.append(text)
+    return found
+
+
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
+def test_launch_stops_within_2s_and_keeps_the_record(ros_domain, tmp_path, sig):
+    """Ctrl-C/SIGTERM: every process gone within 2 s, the recorded part written."""
+    out = tmp_path / 'live'
+    proc = _launch([NAME, '--mode', 'live', '--set', 'sim.end_s=30', '--out', str(out)])
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and len(_node_processes()) < 4:
+        time.sleep(0.1)
+    assert len(_node_processes()) == 4
+    time.sleep(6.0)                              # let the loop run for a while
+    t0 = time.monotonic()
+    proc.send_signal(sig)
+    proc.wait(timeout=10)
+    stopped_s = time.monotonic() - t0
+    assert proc.returncode == 130
+    assert stopped_s < 2.5                       # 2 s for the nodes, plus this process's exit
+    assert not _node_processes()
+    doc = json.loads((out / 'summary.json').read_text())
+    assert 'interrupted at step' in doc['error']
+    steps = doc['graph']['steps']
+    assert 200 < steps < 30001
+    from ahbm_ros.io.timeseries import read_csv
+    assert len(read_csv(out / 'timeseries.csv')['t_s']) == steps
+
+
+@pytest.mark.parametrize('exe', ['vehicle_source', 'joint_sensor', 'postural_controller',
+                                 'passive_controller', 'occupant_plant'])
+def test_each_node_exits_cleanly_on_sigterm(ros_domain, exe):
+    """`ros2 run ahbm_ros <exe>` processes stop on SIGTERM with status 0 (no hang)."""
+    proc = subprocess.Popen([sys.executable, '-m', f'ahbm_ros.nodes.{exe}'], env=_env(),
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    line = ''
+    while time.monotonic() < deadline and 'ready' not in line:
+        line = proc.stderr.readline()
+        assert line or proc.poll() is None, f'{exe} exited early'
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=10) == 0
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_plain_subscriber_sees_documented_topics(ros_domain, tmp_path):
+    """Another ROS 2 process sees every README topic with its type, and gets landmarks."""
+    import rclpy
+    from geometry_msgs.msg import PointStamped
+    proc = _launch([NAME, '--mode', 'live', '--set', 'sim.end_s=30', '--single-process',
+                    '--quiet', '--out', str(tmp_path / 'live')])
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    node = rclpy.create_node('readme_topic_check', context=ctx)
+    got = []
+    node.create_subscription(PointStamped, '/occupant/landmarks/head_cg', got.append,
+                             C.OUTPUT_QOS)
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        deadline = time.monotonic() + 90
+        types = {}
+        while time.monotonic() < deadline and (len(got) < 50 or
+                                               not set(DOCUMENTED) <= set(types)):
+            ex.spin_once(timeout_sec=0.1)
+            types = {name: t[0] for name, t in node.get_topic_names_and_types()}
+        for topic, msgtype in DOCUMENTED.items():
+            assert types.get(topic) == msgtype, topic
+        assert len(got) >= 50 and got[-1].header.frame_id == C.FRAME_ID
+        stamps = [C.stamp_ns(m.header.stamp) for m in got]
+        assert np.all(np.diff(stamps) > 0)      # event time, one sample per step
+        assert 0.3 < got[-1].point.z < 1.5      # head CG height above the seat reference, m
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
