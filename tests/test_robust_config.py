@@ -194,6 +194,8 @@ def test_resolve_keeps_in_range_values(values):
 
 _set_texts = st.one_of(
     st.text(max_size=40),
+    st.sampled_from(sorted(SCHEMA)).flatmap(
+        lambda key: _in_range(key).map(lambda value: f'{key}={value}')),
     st.builds('{}{}{}'.format,
               st.sampled_from(sorted(SCHEMA) + list(OVERRIDES) + ['plant', 'controllers', '']),
               st.sampled_from(['=', ' = ', '==', ':']),

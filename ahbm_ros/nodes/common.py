@@ -183,14 +183,14 @@ class InputGate:
             else:
                 bad = values[(values < lo) | (values > hi)][0]
                 kind, reason = 'range', f'value {bad:g} outside [{lo:g}, {hi:g}]'
-        elif stamps and t_ns < self.last_ns.get(topic, -2**62) - StampedInput.TOL_NS:
-            kind, reason = 'backwards', 'stamp going backwards'
         elif t_ns > now_ns + self.max_future_ns:
             kind, reason = 'future', f'stamp {t_ns * 1e-9:.3f} s too far ahead of ' \
                 f't = {now_ns * 1e-9:.3f} s'
         elif stamps and t_ns < now_ns - self.max_past_ns:
             kind, reason = 'past', f'stamp {t_ns * 1e-9:.3f} s too old at ' \
                 f't = {now_ns * 1e-9:.3f} s'
+        elif stamps and t_ns < self.last_ns.get(topic, -2**62) - StampedInput.TOL_NS:
+            kind, reason = 'backwards', 'stamp going backwards'
         if reason is None:
             self.last_ns[topic] = max(t_ns, self.last_ns.get(topic, t_ns))
             return None

@@ -54,7 +54,7 @@ class Graph:
         source_cls, sensor_cls, ctl_cls, plant_cls = _node_classes(controller)
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.nodes = []
+        self.nodes, self.removed = [], []
         self.mode_param = Parameter('mode', value=mode)
         plant_p = [self.mode_param] + [Parameter(k, value=v)
                                        for k, v in (plant_params or {}).items()]
@@ -82,20 +82,30 @@ class Graph:
         return node
 
     def remove(self, node):
-        """Take a node out of the graph and destroy it (as if its process died)."""
+        """Take a node out of the graph (as if its process died); destroyed at close."""
         self.executor.remove_node(node)
         self.nodes.remove(node)
-        node.destroy_node()
+        self.removed.append(node)
 
     def spin(self, until=None, timeout_s=None, progress=None):
-        """Spin until ``until()`` or the plant is done; return False on timeout."""
+        """
+        Spin until ``until()`` or the plant is done; return False on timeout.
+
+        With ``until``, events are handled one at a time so the condition is seen at once.
+        """
         import time
+        from rclpy.executors import ExternalShutdownException
         from ahbm_ros.nodes import common as C
         end = None if timeout_s is None else time.monotonic() + timeout_s
         while not self.plant.finished.done() and not (until and until()):
             if end is not None and time.monotonic() > end:
                 return False
-            C.spin_until(self.executor, self.plant.finished, timeout_s=0.05 if until else 0.2)
+            if until is None:
+                C.spin_until(self.executor, self.plant.finished, timeout_s=0.2)
+            elif not self.context.ok():
+                raise ExternalShutdownException()
+            else:
+                self.executor.spin_once(timeout_sec=0.01)
             if progress:
                 progress(self.plant.k, self.plant.n_steps)
         return True
@@ -105,13 +115,16 @@ class Graph:
         import rclpy
         try:
             for node in self.nodes:
-                node.close()
+                if hasattr(node, 'close'):
+                    node.close()
         finally:
             for node in self.nodes:
                 if hasattr(self, 'executor'):
                     self.executor.remove_node(node)
                 node.destroy_node()
-            self.nodes = []
+            for node in self.removed:
+                node.destroy_node()
+            self.nodes, self.removed = [], []
             if hasattr(self, 'executor'):
                 self.executor.shutdown()
             rclpy.try_shutdown(context=self.context)

@@ -103,7 +103,7 @@ class OccupantPlant(C.ModelNode):
         self.frame_id = d(self, 'frame_id', C.FRAME_ID, 'frame of the vehicle inputs and the '
                           'outputs (REP-103 vehicle frame)', read_only=True)
         self.max_accel = d(self, 'max_accel_mps2', 30.0, 'reject vehicle acceleration samples '
-                           'beyond +-this', 1.0, 200.0, read_only=True)
+                           'beyond +-this', 1.0, 1e6, read_only=True)
         self.max_pretension = d(self, 'max_pretension_n', 5000.0, 'reject pre-tension samples '
                                 'outside [0, this]', 1.0, 20000.0, read_only=True)
         self.max_control = d(self, 'max_control', 100.0, 'reject controls with |u| or |r| '

@@ -1,0 +1,89 @@
+"""
+``ahbm run --out DIR`` interrupted (issue 7): DIR is complete or absent, never half-written.
+
+A real ``python -m ahbm_ros.cli run aeb_driver_standard --out DIR`` gets SIGINT or SIGTERM
+at several points (tests/robust_procs.py); it must exit 130 / 143, leave DIR either absent
+or complete (the previous run folder, or the new one) and leave no DIR.tmp-* / DIR.old-*
+behind.  In process, a signal that arrives in the middle of the final swap is held until
+the new folder is in place.
+"""
+import json
+import os
+import signal
+
+import pytest
+
+from ahbm_ros.commands import run
+from ahbm_ros.io import outputs
+from ahbm_ros.model import loop, scenario
+from tests.robust_procs import HANDLED_STATUS, signal_run, strays
+
+SIGNALS = [signal.SIGINT, signal.SIGTERM]
+MESSAGE = {signal.SIGINT: 'ahbm: interrupted', signal.SIGTERM: 'ahbm: terminated'}
+# 0.3 s: loading and simulating; a file name: that file is in the temporary folder
+# (timeseries.csv: writing has begun; plots.png: the report is next).
+TRIGGERS = [0.3, 'timeseries.csv', 'plots.png']
+
+
+def _check(outcome, sig):
+    """Assert the outcome of a signalled run: handled status and message, complete or absent."""
+    assert outcome.phase != 'exited before the signal', outcome
+    assert outcome.status == HANDLED_STATUS[sig], outcome
+    assert outcome.stderr.startswith(MESSAGE[sig]), outcome
+    assert outcome.state in ('absent', 'complete'), outcome
+    assert outcome.strays == [], outcome
+
+
+@pytest.mark.parametrize('trigger', TRIGGERS, ids=lambda t: f'at-{t or "tmp"}')
+@pytest.mark.parametrize('sig', SIGNALS, ids=lambda s: signal.Signals(s).name)
+def test_signal_leaves_the_run_folder_complete_or_absent(tmp_path, ros_domain, sig, trigger):
+    out = tmp_path / 'run'
+    outcome = signal_run(out, sig, trigger, ros_domain)
+    _check(outcome, sig)
+    assert sorted(p.name for p in tmp_path.iterdir()) == (['run'] if out.exists() else [])
+
+
+@pytest.fixture(scope='module')
+def short_result():
+    """Return a short run of the driver scenario."""
+    return loop.run(scenario.load_scenario('aeb_driver_standard', [
+        ('sim.end_s', 0.05), ('sim.settle_s', 0.05)]))
+
+
+def test_signal_while_replacing_keeps_the_previous_folder(tmp_path, ros_domain, short_result):
+    out = tmp_path / 'run'
+    outputs.write_run(short_result, out)
+    before = (out / 'summary.json').read_bytes()
+    outcome = signal_run(out, signal.SIGTERM, 'timeseries.csv', ros_domain)
+    _check(outcome, signal.SIGTERM)
+    assert outcome.state == 'complete'
+    summary = (out / 'summary.json').read_bytes()
+    assert summary == before or json.loads(summary)['scenario']['sim.end_s'] == 2.5
+
+
+@pytest.mark.parametrize('sig', SIGNALS, ids=lambda s: signal.Signals(s).name)
+def test_signal_during_the_swap_is_held_until_the_folder_is_in_place(
+        tmp_path, monkeypatch, short_result, sig):
+    out = tmp_path / 'run'
+    outputs.write_run(short_result, out, plots=False)
+    (out / 'from_the_previous_run.txt').write_text('old')
+    real = outputs._rename_over
+
+    def signalled_mid_swap(tmp, out_dir):
+        os.kill(os.getpid(), sig)   # arrives after the new folder is built, before the swap
+        real(tmp, out_dir)
+    monkeypatch.setattr(outputs, '_rename_over', signalled_mid_swap)
+    with run.sigterm_unwinds(), pytest.raises((KeyboardInterrupt, run.Terminated)) as exc:
+        outputs.write_run(short_result, out, plots=False)
+    assert isinstance(exc.value, run.Terminated) == (sig == signal.SIGTERM)
+    assert sorted(p.name for p in out.iterdir()) == ['summary.json', 'timeseries.csv']
+    assert strays(out) == [] and sorted(p.name for p in tmp_path.iterdir()) == ['run']
+
+
+def test_signal_handlers_are_restored(short_result, tmp_path):
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    with run.sigterm_unwinds():
+        assert signal.getsignal(signal.SIGTERM) is run._raise_terminated
+        outputs.write_run(short_result, tmp_path / 'run', plots=False)
+        assert signal.getsignal(signal.SIGTERM) is run._raise_terminated
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
