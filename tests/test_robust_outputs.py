@@ -70,6 +70,8 @@ def test_signal_during_the_swap_is_held_until_the_folder_is_in_place(
     real = outputs._rename_over
 
     def signalled_mid_swap(tmp, out_dir):
+        handler = signal.getsignal(sig)
+        assert handler not in (signal.SIG_DFL, signal.SIG_IGN, None)   # never kill pytest
         os.kill(os.getpid(), sig)   # arrives after the new folder is built, before the swap
         real(tmp, out_dir)
     monkeypatch.setattr(outputs, '_rename_over', signalled_mid_swap)

@@ -104,7 +104,7 @@ def _raise_terminated(signum, frame):
 def sigterm_unwinds():
     """Within the block, SIGTERM raises Terminated (main thread only; else unchanged)."""
     try:
-        previous = signal.getsignal(signal.SIGTERM)
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     except ValueError:   # not the main thread: signals are not ours to handle
         yield
         return

@@ -112,7 +112,8 @@ def _signals_held(signums=(signal.SIGINT, signal.SIGTERM)):
 
 def _swap(tmp, out_dir):
     """Move the finished ``tmp`` folder to ``out_dir``, replacing a previous run folder."""
-    _rename_over(tmp, out_dir)
+    with _signals_held():
+        _rename_over(tmp, out_dir)
 
 
 def _rename_over(tmp, out_dir):

@@ -17,6 +17,7 @@ import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -359,7 +360,7 @@ def run_node(node_cls, args=None):
             status = 1       # the plant diverged (its record is still written)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except AhbmError as exc:
+    except (AhbmError, ParameterException) as exc:   # bad scenario, --set or params file
         print(f'{node_cls.__name__}: error: {exc}', file=sys.stderr)
         status = 2
     finally:
