@@ -1,10 +1,11 @@
 """
-Bad configuration and command-line inputs, shared by tests/test_robust_config.py and
-benchmarks/robustness.py.
+Bad configuration and command-line inputs for the robustness tests and benchmark.
+
+Shared by tests/test_robust_config.py and benchmarks/robustness.py.
 
 :data:`BAD_INPUTS` is a table of inputs ``ahbm run`` must reject: each names what is fed
-(a scenario file's bytes, ``--set`` texts, a ``--params`` file's bytes or extra command-line
-arguments) and a regex the error must match, naming the file, the key and the bad value.
+(a scenario file's bytes, ``--set`` texts, a ``--params`` or ``--mapping`` file's bytes or
+extra arguments) and a regex the error must match, naming the file, key and bad value.
 :func:`try_bad_input` runs one through the CLI in process and returns what went wrong (an
 empty list when it was rejected cleanly: exit 2, the message on stderr, nothing written).
 :func:`random_set_text` and :func:`random_yaml_text` make seeded random inputs.
@@ -12,6 +13,7 @@ empty list when it was rejected cleanly: exit 2, the message on stderr, nothing 
 import collections
 import contextlib
 import io
+from pathlib import Path
 import re
 
 from ahbm_ros import cli
@@ -19,12 +21,13 @@ from ahbm_ros.model.scenario import SCHEMA
 
 BadInput = collections.namedtuple('BadInput', 'id kind text pattern')
 BadInput.__doc__ = """\
-One bad input: ``kind`` is 'scenario' or 'params' (``text`` = the file's content, str or
-bytes), 'set' (``text`` = one or more --set texts) or 'argv' (``text`` = extra arguments;
-``{dir}`` is the test folder).  ``pattern`` is searched in the error; ``{file}`` stands
-for the file's path."""
+One bad input: ``kind`` is 'scenario', 'params' or 'mapping' (``text`` = the file's
+content, str or bytes), 'set' (``text`` = one or more --set texts) or 'argv' (``text`` =
+extra arguments; ``{dir}`` is the test folder).  ``pattern`` is searched in the error;
+``{file}`` stands for the file's path."""
 
 NAME = 'aeb_driver_standard'
+BAG = str(Path(__file__).resolve().parents[1] / 'bags' / 'aeb_11mps2')
 _RANGE = r'must be in \[0\.0, 30\.0\], got 31'
 _PERIOD = (r'control\.period_s: must divide every neural delay \(Table A1 t_de\), got 0\.003: '
            r'controllers\.head\.t_de = 0\.02 s')
@@ -98,7 +101,7 @@ BAD_INPUTS = (
     _s('negative-time', 'pulse: {ramp_s: -0.1}\n',
        r'pulse\.ramp_s: must be in \[0\.01, 2\.0\], got -0\.1'),
     _s('duration-short', 'pulse: {duration_s: 0.2}\n',
-       r'pulse\.duration_s: must be >= ramp_s \+ release_s, got 0\.2'),
+       r'pulse\.duration_s: must be >= ramp_s \+ release_s \(0\.3 \+ 0\.3 s\), got 0\.2'),
     _s('end-not-whole-periods', 'sim: {end_s: 2.5005}\n',
        r'sim\.end_s: must be a whole number of control periods \(0\.001 s\), got 2\.5005'),
     # ---- Table A1 overrides (controllers.<type>.<field>)
@@ -161,6 +164,11 @@ BAD_INPUTS = (
     _set('negative-time-constant', 'controllers.head.t_nad=-0.04',
          r'--set: controllers\.head\.t_nad: must be > 0, got -0\.04'),
     _set('period-vs-delay', ('control.period_s=0.003', 'sim.end_s=2.4'), r'--set: ' + _PERIOD),
+    _set('period-vs-end', 'control.period_s=0.003',
+         r'--set: sim\.end_s: must be a whole number of control periods \(0\.003 s\), got 2\.5'),
+    _set('ramp-vs-duration', 'pulse.ramp_s=1.5',
+         r'--set: pulse\.duration_s: must be >= ramp_s \+ release_s \(1\.5 \+ 0\.3 s\), '
+         r'got 1\.6'),
     _set('plant-bounds', 'plant.seat.back.k_n=-1e3',
          r'--set: plant\.seat\.back\.k_n: must be >= 0, got -1000\.0'),
     _set('plant-mapping', 'plant={belt: {comfort_n: -2}}',
@@ -184,6 +192,15 @@ BAD_INPUTS = (
     _p('nan', 'pulse: {plateau_mps2: .nan}\n', r'pulse\.plateau_mps2: must be finite, got nan'),
     _p('unknown-key', 'sim: {end: 1.0}\n', r'sim\.end: unknown key \(did you mean sim\.end_s'),
     _p('syntax', 'controllers: {head: [\n', 'YAML syntax error'),
+    # ---- --mapping files (with --vehicle-bag bags/aeb_11mps2)
+    BadInput('mapping-duplicate', 'mapping', 'accel: {topic: /a}\naccel: {topic: /b}\n',
+             r'{file}: accel: duplicate key \(lines 1 and 2\)'),
+    BadInput('mapping-not-a-mapping', 'mapping', 'just text\n',
+             r"{file}: \(top level\): must be a mapping, got 'just text'"),
+    BadInput('mapping-bad-sign', 'mapping', 'accel: {topic: /vehicle/accel, type: '
+             'geometry_msgs/msg/AccelStamped, field: accel.linear.x, sign: 2}\n',
+             r'{file}: accel\.sign: must be 1 or -1, got 2'),
+    BadInput('mapping-binary', 'mapping', b'\x00\xff', r'{file}: not a UTF-8 text file'),
     # ---- other command-line arguments
     BadInput('argv-no-scenario', 'argv', ('run', 'no_such_scenario'),
              r"scenario 'no_such_scenario': not found; available: .*" + NAME),
@@ -217,6 +234,8 @@ def prepare(case, folder):
     if case.kind == 'argv':
         (folder / 'in.txt').write_text('not a run folder\n')
         argv = [a.replace('{dir}', folder_text) for a in case.text] + ['-q']
+        if '--out' not in argv:   # a run that is not rejected writes into folder
+            argv += ['--out', str(folder / 'out' / 'run')]
         return argv, case.pattern.replace('{dir}', re.escape(folder_text))
     argv = ['run', NAME]
     if case.kind == 'set':
@@ -225,7 +244,8 @@ def prepare(case, folder):
         path = folder / f'{case.kind}.yaml'
         data = case.text.encode('utf-8') if isinstance(case.text, str) else case.text
         path.write_bytes(data)
-        argv = ['run', str(path)] if case.kind == 'scenario' else argv + ['--params', str(path)]
+        argv = {'scenario': ['run', str(path)], 'params': argv + ['--params', str(path)],
+                'mapping': argv + ['--vehicle-bag', BAG, '--mapping', str(path)]}[case.kind]
     pattern = case.pattern.replace('{file}', re.escape(str(folder / f'{case.kind}.yaml')))
     return argv + ['--out', str(folder / 'out' / 'run'), '-q'], pattern
 
@@ -269,10 +289,29 @@ def _junk(rng, n=12):
     return ''.join(rng.choice(_CHARS) for _ in range(rng.randint(0, n)))
 
 
+def _in_range(rng, key):
+    """Return the text of a random value of schema ``key`` within its type and range."""
+    kind, _default, lo, hi, _help = SCHEMA[key]
+    if kind is bool:
+        return rng.choice(('true', 'false'))
+    if kind is str:
+        return rng.choice(lo) if isinstance(lo, tuple) else _junk(rng).strip() or 'x'
+    if kind is int:
+        return str(rng.randint(lo, hi))
+    return repr(rng.uniform(lo, hi))
+
+
+def _value(rng, key):
+    """Return a value text for ``key``: in range (schema keys, often), listed or junk."""
+    if key in SCHEMA and rng.random() < 0.4:
+        return _in_range(rng, key)
+    return rng.choice(_VALUES) if rng.random() < 0.7 else _junk(rng)
+
+
 def random_set_text(rng):
     """Return one random ``--set`` text: a real or mangled key, '=', a value or junk."""
     key = rng.choice(_KEYS) if rng.random() < 0.8 else _junk(rng)
-    value = rng.choice(_VALUES) if rng.random() < 0.7 else _junk(rng)
+    value = _value(rng, key)
     sep = '=' if rng.random() < 0.9 else rng.choice(('', ':', '=='))
     return f'{key}{sep}{value}'
 
@@ -292,7 +331,11 @@ def _random_value(rng, depth=0):
 
 def random_yaml_text(rng):
     """Return a random scenario file text: schema-like keys and values, sometimes mangled."""
-    lines = [f'{rng.choice(_KEYS)}: {_random_value(rng)}' for _ in range(rng.randint(0, 6))]
+    lines = []
+    for _ in range(rng.randint(0, 6)):
+        key = rng.choice(_KEYS)
+        in_range = key in SCHEMA and rng.random() < 0.6
+        lines.append(f'{key}: {_in_range(rng, key) if in_range else _random_value(rng)}')
     text = '\n'.join(lines) + '\n'
     for _ in range(rng.choice((0, 0, 1, 3))):   # mangle: insert, delete or replace a char
         i = rng.randint(0, len(text))

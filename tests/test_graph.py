@@ -120,6 +120,7 @@ def test_ahbm_launch_processes_writes_run_folder_equal_to_batch(ros_domain, tmp_
     doc = json.loads((out / 'summary.json').read_text())
     assert doc['error'] is None and doc['graph']['steps'] == 601
     assert doc['graph']['mode'] == 'lockstep' and doc['graph']['fallback_steps'] == 0
+    assert doc['graph']['vehicle_held_steps'] == 0
     from ahbm_ros.io.timeseries import read_csv
     cols = read_csv(out / 'timeseries.csv')
     batch = loop.run(load_scenario(NAME, SHORT))
@@ -220,3 +221,29 @@ def test_plain_subscriber_sees_documented_topics(ros_domain, tmp_path):
         proc.wait(timeout=10)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_nodes_started_in_reverse_order_late_no_deadlock(ros_domain, tmp_path):
+    """Plant first, vehicle source last, seconds apart: lockstep waits, then equals batch."""
+    from ahbm_ros.io.timeseries import read_csv
+    from ahbm_ros.nodes.launch_graph import stop_all, write_params
+    flat = load_scenario(NAME, SHORT)
+    out = tmp_path / 'late'
+    params = write_params(tmp_path / 'params.yaml', flat, 'lockstep', out)
+    procs = []
+    try:
+        for name in ('occupant_plant', 'postural_controller', 'joint_sensor',
+                     'vehicle_source'):
+            procs.append(subprocess.Popen(
+                [sys.executable, '-m', f'ahbm_ros.nodes.{name}', '--ros-args',
+                 '--params-file', str(params)], env=_env(), stderr=subprocess.DEVNULL))
+            time.sleep(1.5)
+        assert procs[0].wait(timeout=120) == 0
+    finally:
+        stop_all(procs)
+    doc = json.loads((out / 'summary.json').read_text())
+    assert doc['error'] is None and doc['graph']['vehicle_held_steps'] == 0
+    cols = read_csv(out / 'timeseries.csv')
+    batch = loop.run(flat)
+    np.testing.assert_array_equal(np.asarray(cols['head_cg_dx_m']),
+                                  batch.columns['head_cg_dx_m'])

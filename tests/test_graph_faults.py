@@ -23,10 +23,10 @@ def graph_of(ros_domain):
     """Yield a factory of in-process graphs; every graph is closed afterwards."""
     made = []
 
-    def make(sets, mode='lockstep', **plant):
+    def make(sets, mode='lockstep', name=NAME, **plant):
         plant.setdefault('control_timeout_s', TIMEOUT_S)
         plant.setdefault('input_timeout_s', TIMEOUT_S)
-        g = Graph(load_scenario(NAME, BASE + sets), mode=mode, plant_params=plant)
+        g = Graph(load_scenario(name, BASE + sets), mode=mode, plant_params=plant)
         made.append(g)
         return g
     yield make
@@ -53,7 +53,7 @@ def test_controller_killed_fallback_then_resumes(graph_of):
     assert g.spin(timeout_s=120)
     res, stats = plant.result(), plant.graph_stats()
     assert not res.error and stats['steps'] == plant.n_steps
-    assert not plant.fallback and _level(plant) < 2
+    assert not plant.fallback and _level(plant) < 2, (plant.status(), back.status())
     n_fb = stats['fallback_steps']
     assert n_fb >= 200
     u = res.columns['u_head']
@@ -70,8 +70,8 @@ def test_controller_killed_fallback_then_resumes(graph_of):
 
 def test_vehicle_source_killed_input_held_and_flagged(graph_of):
     """Vehicle data lost: the plant and the controller hold the last sample, flagged WARN."""
-    g = graph_of([('sim.end_s', 1.0)])
-    plant = g.plant
+    g = graph_of([('sim.end_s', 1.0)], name='driver_braking')   # anticipatory: uses accel
+    plant, ctl = g.plant, g.nodes[2]
     assert g.spin(until=lambda: plant.k >= 400, timeout_s=60)
     source = g.nodes[0]
     last = source.next_k
@@ -81,7 +81,8 @@ def test_vehicle_source_killed_input_held_and_flagged(graph_of):
     assert not res.error and stats['vehicle_held_steps'] >= plant.n_steps - last - 1
     accel = res.columns['vehicle_accel_x_mps2']
     assert np.all(accel[last:] == accel[last - 1])   # held, not zeroed
-    assert g.nodes[1].missing_vehicle > 0            # the controller held it too
+    assert ctl.missing_vehicle > 0                   # the controller held it too
+    assert plant.status()[0] == 1 or plant.finished.done()
 
 
 BAD = [  # (what, frame, stamp offset from now in s, value): every one must be rejected

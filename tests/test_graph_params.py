@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope='module')
 def table():
-    """The parameters the nodes declare (built once; its own DDS domain)."""
+    """Return the parameters the nodes declare (built once; its own DDS domain)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv('ROS_DOMAIN_ID', str(150 + os.getpid() % 50))
         return parameters_doc.declared()

@@ -9,6 +9,8 @@ any input either loads into a valid scenario or raises ConfigError naming its so
 import copy
 import datetime
 import math
+import re
+import shutil
 
 from hypothesis import given, settings, strategies as st
 import pytest
@@ -17,6 +19,7 @@ import yaml
 from ahbm_ros.errors import ConfigError
 from ahbm_ros.model import scenario
 from ahbm_ros.model import scenario_checks as checks
+from ahbm_ros.model.params import config_dir
 from ahbm_ros.model.scenario import SCHEMA
 from tests.robust_cases import BAD_INPUTS, BadInput, try_bad_input
 
@@ -36,6 +39,30 @@ FREE = ('name', 'description', 'occupant.position', 'pulse.plateau_mps2',
 
 @pytest.mark.parametrize('case', BAD_INPUTS, ids=[c.id for c in BAD_INPUTS])
 def test_bad_input_is_rejected_cleanly(tmp_path, case):
+    assert try_bad_input(case, tmp_path) == []
+
+
+@pytest.mark.parametrize('name, old, new, pattern', [
+    ('plant.yaml', '  stiffness_n: 1500.0', '  stiffness_n: -1500.0',
+     r'belt\.stiffness_n: must be >= 0, got -1500\.0'),
+    ('plant.yaml', 'body_mass_kg: 77.0', 'body_mass_kg: .nan', r'body_mass_kg: must be finite'),
+    ('plant.yaml', '\nbelt:', '\nbody_mass_kg: 70\nbelt:', r'body_mass_kg: duplicate key'),
+    ('plant.yaml', None, '', r'empty file'),
+    ('ahbm_control.yaml', 't_ne: 0.035', 't_ne: -0.035',
+     r'controllers\.head\.t_ne: must be > 0, got -0\.035'),
+    ('ahbm_control.yaml', 't_de: 0.025', 't_de: 0.0255',
+     r'control\.period_s: must divide every neural delay .*controllers\.lumbar\.t_de = 0\.0255'),
+    ('ahbm_control.yaml', None, '\x00\x01', r'a binary file \(NUL bytes\)'),
+], ids=['negative', 'nan', 'duplicate', 'empty', 'time-constant', 'delay', 'binary'])
+def test_broken_config_file_is_named(tmp_path, monkeypatch, name, old, new, pattern):
+    cfg = tmp_path / 'config'
+    shutil.copytree(config_dir(), cfg)
+    text = (cfg / name).read_text(encoding='utf-8')
+    assert old is None or old in text
+    (cfg / name).write_text(new if old is None else text.replace(old, new, 1), encoding='utf-8')
+    monkeypatch.setenv('AHBM_CONFIG_DIR', str(cfg))
+    case = BadInput('config', 'argv', ('run', 'aeb_driver_standard'),
+                    r'{dir}/config/' + re.escape(name) + ': ' + pattern)
     assert try_bad_input(case, tmp_path) == []
 
 

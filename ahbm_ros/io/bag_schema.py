@@ -15,7 +15,6 @@ from pathlib import Path
 import re
 
 import numpy as np
-import yaml
 
 from ahbm_ros.errors import ConfigError
 
@@ -202,14 +201,8 @@ def load_mapping(mapping=None):
             if not named.is_file():
                 raise ConfigError(f'{path}: mapping file not found')
             path = named
-    try:
-        doc = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f'{path}: not a UTF-8 text file ({exc.reason})') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: YAML syntax error: {exc}') from exc
-    if doc is None:
-        raise ConfigError(f'{path}: empty mapping file')
+    from ahbm_ros.model.scenario_checks import read_yaml
+    doc = read_yaml(path, 'mapping file')   # strict: binary, duplicate keys, empty
     return parse_mapping(doc, str(path))
 
 

@@ -119,6 +119,27 @@ def run_steps(occ, st, k0, n, period, accel, pt, co_contraction, history, steps,
     return n
 
 
+@njit(error_model='numpy')
+def graph_plant_step(occ, st, k, k0, period, u, reference, co_contraction, accel, pt, history,
+                     steps, angle_ref, landmarks, landmarks0, angles, rates, delayed, diag,
+                     first, contact_kind, grip_kind, row):
+    """
+    Run the plant node's step k: the body of :func:`run_steps` around a received control.
+
+    ``angles``/``rates``/``landmarks`` hold step k's observation on entry (the plant
+    published them) and step k+1's on return; ``row`` gets row k.  One call per step,
+    so the plant's model is unboxed once.  Returns the :func:`check_state` fault code.
+    """
+    neural_delay_step(history, k0 + k, angles, steps, delayed)   # the record's copy
+    plant_step(occ, st, u, co_contraction, accel, pt, period, diag, first)
+    write_row(row, k * period, accel, pt, angles, rates, delayed, reference, u, st, first,
+              contact_kind, grip_kind, landmarks, landmarks0)
+    fault = check_state(occ, st, STOP_MARGIN_RAD)
+    if fault == 0:
+        observe(occ, st, angle_ref, landmarks, angles, rates)
+    return fault
+
+
 @dataclasses.dataclass
 class Setup:
     """Everything a run needs, built once from a resolved scenario (immutable model part)."""

@@ -203,7 +203,8 @@ def resolve(doc, sets=(), source='scenario', bases=None):
             flat[key] = coerce(src, key, value)
         else:
             _unknown(src, key, value)
-        origin[key] = src
+        origin.pop(key, None)
+        origin[key] = src        # in the order given: the last one is the latest
     _check_model(flat, bases, origin, source)
     return flat
 
@@ -211,18 +212,20 @@ def resolve(doc, sets=(), source='scenario', bases=None):
 def _check_model(flat, bases, origin, source):
     """Check the cross-key constraints and the overridden plant and control files."""
     period = flat['control.period_s']
-    if flat['pulse.duration_s'] and flat['pulse.duration_s'] < flat['pulse.ramp_s'] + \
-            flat['pulse.release_s']:
-        raise ConfigError(f'{source}: pulse.duration_s: must be >= ramp_s + release_s, got '
-                          f'{flat["pulse.duration_s"]!r}')
+    duration, ramp, release = (flat[f'pulse.{k}'] for k in ('duration_s', 'ramp_s', 'release_s'))
+    if duration and duration < ramp + release:
+        src = checks.blame(origin, source, 'pulse.duration_s', 'pulse.ramp_s', 'pulse.release_s')
+        raise ConfigError(f'{src}: pulse.duration_s: must be >= ramp_s + release_s '
+                          f'({ramp!r} + {release!r} s), got {duration!r}')
     if abs(round(flat['sim.end_s'] / period) * period - flat['sim.end_s']) > 1e-9:
-        raise ConfigError(f'{source}: sim.end_s: must be a whole number of control periods '
+        src = checks.blame(origin, source, 'sim.end_s', 'control.period_s')
+        raise ConfigError(f'{src}: sim.end_s: must be a whole number of control periods '
                           f'({period} s), got {flat["sim.end_s"]!r}')
     checks.check_pretension(flat, origin, source)
     checks.check_plant(apply_overrides(bases['plant'], flat, 'plant'),
                        config_dir() / 'plant.yaml', origin)
     checks.check_control(flat, apply_overrides(bases['controllers'], flat, 'controllers'),
-                         origin, source)
+                         origin)
 
 
 def load_bases():

@@ -305,6 +305,12 @@ def check_plant(cfg, path, origin=None):
 MAX_DELAY_S = 1.0   # neural delays are tens of ms; the delay line holds t_de / period steps
 
 
+def blame(origin, source, *keys):
+    """Return where the latest of ``keys`` was given (``origin`` is in order), else source."""
+    given = [k for k in origin if k in keys]
+    return origin[given[-1]] if given else source
+
+
 def check_control_override(source, key, value):
     """Check one ``controllers.<type>.<field>`` value with the rule of Table A1."""
     field = key.rsplit('.', 1)[-1]
@@ -313,25 +319,27 @@ def check_control_override(source, key, value):
         P._number(source, key, value, rule)
 
 
-def check_control(flat, controllers, origin, source):
+def check_control(flat, controllers, origin):
     """
     Load Table A1/A2 with the scenario's overrides; check the period divides every delay.
 
     ``controllers`` is the overridden ``controllers`` section; returns the ControlParams.
+    An error names the override or ``control.period_s`` if given, else the Table A1 file.
     """
     control = P.load_control_params(overrides=controllers)
+    table = P.config_dir() / P.CONTROL_FILE
     period = flat['control.period_s']
     for i, d in enumerate(control.t_de.tolist()):
         key = f'controllers.{P.CONTROLLER_TYPE_OF[i]}.t_de'
         if d > MAX_DELAY_S:
-            raise ConfigError(f'{origin.get(key) or source}: {key}: must be <= {MAX_DELAY_S:g} '
-                              f's (a neural delay), got {show(d)}')
+            raise ConfigError(f'{blame(origin, table, key)}: {key}: must be <= '
+                              f'{MAX_DELAY_S:g} s (a neural delay), got {show(d)}')
         ratio = d / period
         if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
-            src = origin.get('control.period_s') or origin.get(key) or source
             raise ConfigError(
-                f'{src}: control.period_s: must divide every neural delay (Table A1 t_de), '
-                f'got {period!r}: {key} = {d!r} s is {ratio:.6g} periods')
+                f'{blame(origin, table, "control.period_s", key)}: control.period_s: must '
+                f'divide every neural delay (Table A1 t_de), got {period!r}: {key} = {d!r} s '
+                f'is {ratio:.6g} periods')
     return control
 
 
@@ -339,7 +347,8 @@ def check_pretension(flat, origin, source):
     """Raise if a pre-tension command would start before event time 0."""
     onset, trigger = flat['pulse.onset_s'], flat['belt.pretension.trigger_s']
     if flat['belt.pretension.force_n'] > 0 and onset + trigger < -1e-12:
-        src = origin.get('belt.pretension.trigger_s') or origin.get('pulse.onset_s') or source
+        src = blame(origin, source, 'belt.pretension.trigger_s', 'pulse.onset_s',
+                    'belt.pretension.force_n')
         raise ConfigError(
             f'{src}: belt.pretension.trigger_s: the pre-tension would start before event '
             f'time 0: pulse.onset_s + belt.pretension.trigger_s = {onset!r} + {trigger!r} '

@@ -42,6 +42,13 @@ FORCES = {'belt_shoulder_force_n': 'occupant/belt/shoulder',
           'belt_lap_force_n': 'occupant/belt/lap', 'seat_pan_force_n': 'occupant/seat/pan',
           'seat_back_force_n': 'occupant/seat/back', 'wheel_force_n': 'occupant/steering_wheel'}
 MODES = ('lockstep', 'live')
+#: Lockstep repair: a plant that stalls re-publishes its last REPLAY_STEPS angle samples, the
+#: sensor re-answers them and the controller repeats its cached controls, so a sample lost
+#: on the way (e.g. a late joiner's first burst) is filled in and the loop never deadlocks.
+REPLAY_STEPS = 64
+#: A sensor or controller whose first sample is at or beyond this step joined a graph that
+#: was already running (a restart) and starts there; before it, the run starts at step 0.
+JOIN_STEP = 64
 
 
 def _qos(depth, durability):

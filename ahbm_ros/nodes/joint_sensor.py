@@ -8,7 +8,9 @@ Eq. A9, Table A1 T_de), stamped t.  The delay buffer starts from the settled
 state that ``ahbm_ros.model.loop.settle`` gives in every process, and holds the
 same samples as the batch runner's.
 
-Since every delay is at least d = min(T_de)/period steps, the delayed angles of
+In lockstep, samples are used strictly in order: a missing one is waited for (the
+plant replays its recent samples when it stalls, and the node answers replays
+again).  Since every delay is at least d = min(T_de)/period steps, the delayed angles of
 step k are known once sample k - d has arrived: the node publishes step k + d on
 receiving sample k (and steps 0..d-1 at start, from the settled history).  This
 keeps d steps of the loop in flight, which hides the message latency; the
@@ -49,11 +51,12 @@ class JointSensor(C.ModelNode):
         self.steps = setup.steps
         if not np.array_equal(t_de, setup.control.t_de):
             self.steps = delay_steps(t_de, self.period_s)
-            rows = int(self.steps.max()) + 1
-            if rows != self.history.shape[0]:
-                self.history = resize_history(self.history, self.k0, rows)
         self.t_de = np.array(t_de)
         self.lead = int(self.steps.min())
+        # Room to re-answer replayed samples (C.REPLAY_STEPS); the values are unchanged.
+        rows = int(self.steps.max()) + 1 + self.lead + C.REPLAY_STEPS
+        self.history = resize_history(self.history, self.k0, rows)
+        self.pending = {}
         self.last_k = -1
         self.last_y = np.zeros(N_C)
         self.out = np.zeros(N_C)
@@ -68,10 +71,19 @@ class JointSensor(C.ModelNode):
         """Push sample k; publish the delayed angles of step k + lead."""
         k = C.step_of(msg.header.stamp, self.period_ns)
         if k <= self.last_k:
-            if k == self.last_k:  # the plant repeated a stalled step: repeat the answer
-                self.pub.publish(self.msg)
+            if self.last_k - k <= C.REPLAY_STEPS:
+                # A replay: answer it again; a replayed step 0 also re-sends the steps
+                # known from the settled history.
+                first = 0 if k == 0 else k + self.lead
+                for j in range(first, min(k + self.lead + 1, self.n_steps)):
+                    self._publish(j)
             return
         y = C.values(msg, 'position', CONTROLLERS)
+        if self.last_k < 0 and k >= C.JOIN_STEP:
+            self.last_k = k - 1                   # joined a running graph: start here
+        if self.mode == 'lockstep' and k > self.last_k + 1:
+            self.pending[k] = y                   # a sample is missing: wait for its replay
+            return
         rows = self.history.shape[0]
         for j in range(max(self.last_k + 1, k - rows), k):
             # Live mode, samples never received: hold the previous one.
@@ -80,6 +92,10 @@ class JointSensor(C.ModelNode):
         self._push(k, y)
         self.last_k = k
         self.last_y = y
+        while self.last_k + 1 in self.pending:
+            self.last_y = self.pending.pop(self.last_k + 1)
+            self.last_k += 1
+            self._push(self.last_k, self.last_y)
 
     def _push(self, k, y):
         self.history[(self.k0 + k) % self.history.shape[0]] = y

@@ -36,8 +36,8 @@ class PlantOutputs:
         self.i_na = _cols(ix, [f'na_{g}' for g in GROUPS])
         self.i_ne = _cols(ix, [f'ne_{g}' for g in GROUPS])
         self.i_force = _cols(ix, [f'force_{g}_n' for g in GROUPS])
-        self.i_lm = [(_cols(ix, [f'{lm}_x_m', f'{lm}_z_m']), _cols(ix, [f'{lm}_dx_m', f'{lm}_dz_m']))
-                     for lm in LANDMARKS]
+        self.i_lm = [(_cols(ix, [f'{lm}_x_m', f'{lm}_z_m']),
+                      _cols(ix, [f'{lm}_dx_m', f'{lm}_dz_m'])) for lm in LANDMARKS]
         self.i_wrench = [ix[c] for c in C.FORCES]
         self.clock_msg = Clock()
         self.angles_msg = C.joint_state(CONTROLLERS)
@@ -70,6 +70,12 @@ class PlantOutputs:
         m.position = C.farray(angles)
         m.velocity = C.farray(rates)
         self.angles_pub.publish(m)
+
+    def replay_angles(self, rows, first_k, period_s):
+        """Publish recorded angle samples again (rows of steps first_k, first_k + 1, ...)."""
+        for j, row in enumerate(rows):
+            self.clock_and_angles((first_k + j) * period_s, row[self.i_angle], row[self.i_rate],
+                                  clock=False)
 
     def landmarks(self, row, stamp):
         """Publish the landmark positions and displacements of ``row`` (m, base_link)."""

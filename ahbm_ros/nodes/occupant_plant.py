@@ -17,7 +17,8 @@ Modes (parameter ``mode``):
   values to the co-contraction level (activation dynamics, T_nad), publishes
   ERROR on /diagnostics, and resumes the loop as soon as a control for the
   current step arrives (a restarted controller or joint_sensor).  Vehicle data
-  missing for ``input_timeout_s`` are held (last sample; 0 before any) and flagged.
+  missing for ``input_timeout_s`` are held (last sample) and flagged; before the
+  first vehicle sample (and the first control) the plant waits however long it takes.
 - live: after the first control, steps are paced by the wall clock at the control
   rate with the latest control (zero-order hold); late controls are counted, and
   the same fallback applies when none arrives for ``control_timeout_s``.
@@ -31,7 +32,10 @@ import time
 
 import numpy as np
 
+from ahbm_ros.model.loop import graph_plant_step
+from ahbm_ros.model.occupant import COORDS
 from ahbm_ros.model.params import CONTROLLERS
+from ahbm_ros.model.plant import body_origins, describe_fault, observe
 from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.messages import PlantOutputs
 
@@ -76,7 +80,9 @@ class OccupantPlant(C.ModelNode):
         self._subscribe()
         self.create_timer(0.05, self._watchdog, clock=self.steady)
         self._pace = None
-        self._observe_and_publish()
+        observe(self.setup.occ, self.setup.state, self.angle_ref, self.landmarks, self.angles,
+                self.rates)
+        self._publish_angles()
 
     def _declare_parameters(self):
         """Declare the plant's parameters (plant options beyond these: ``set``)."""
@@ -186,10 +192,6 @@ class OccupantPlant(C.ModelNode):
 
     def _step(self, u, reference):
         """Advance step k -> k+1 with these inputs; record and publish row k."""
-        from ahbm_ros.model import loop
-        from ahbm_ros.model.delay import neural_delay_step
-        from ahbm_ros.model.occupant import COORDS
-        from ahbm_ros.model.plant import STOP_MARGIN_RAD, check_state, describe_fault, plant_step
         s, k = self.setup, self.k
         if k == 0:
             self.loop_start = time.perf_counter()
@@ -203,16 +205,13 @@ class OccupantPlant(C.ModelNode):
                 self.stats['vehicle_held_steps'] += 1
         accel, pt = (0.0 if accel is None else accel), (0.0 if pt is None else pt)
         self.last_u, self.last_ref = u, reference
-        delayed = neural_delay_step(self.history, self.k0 + k, self.angles, s.steps,
-                                    self.delayed_now)
-        plant_step(s.occ, s.state, u, s.co_contraction, accel, pt, self.period_s, self.diag,
-                   self.first)
         row = self.out[k]
-        loop.write_row(row, k * self.period_s, accel, pt, self.angles, self.rates, delayed,
-                       reference, u, s.state, self.first, s.contact_kind, s.grip_kind,
-                       self.landmarks, self.lm0)
+        fault = graph_plant_step(s.occ, s.state, k, self.k0, self.period_s, u, reference,
+                                 s.co_contraction, accel, pt, self.history, s.steps,
+                                 self.angle_ref, self.landmarks, self.lm0, self.angles,
+                                 self.rates, self.delayed_now, self.diag, self.first,
+                                 s.contact_kind, s.grip_kind, row)
         self._publish_row(k, row)
-        fault = check_state(s.occ, s.state, STOP_MARGIN_RAD)
         self.k = k + 1
         for old in [j for j in self.controls if j < self.k]:
             del self.controls[old]
@@ -223,14 +222,12 @@ class OccupantPlant(C.ModelNode):
         if fault or self.k >= self.n_steps:
             self._finish()
             return
-        self._observe_and_publish()
+        self._publish_angles()
 
-    def _observe_and_publish(self):
-        from ahbm_ros.model.plant import observe
-        s = self.setup
-        observe(s.occ, s.state, self.angle_ref, self.landmarks, self.angles, self.rates)
+    def _publish_angles(self, clock=False):
+        """Publish step k's controlled angles, and /clock every clock_every steps or if asked."""
         self.outputs.clock_and_angles(self.k * self.period_s, self.angles, self.rates,
-                                      self.k % self.clock_every == 0)
+                                      clock or self.k % self.clock_every == 0)
 
     def _publish_row(self, k, row):
         stamp = C.to_stamp(k * self.period_s)
@@ -240,7 +237,6 @@ class OccupantPlant(C.ModelNode):
         if k % self.output_every == 0:
             out.state(row, self.setup.state.qd, stamp)
         if k % self.marker_every == 0:
-            from ahbm_ros.model.plant import body_origins
             out.markers_of(body_origins(self.setup.occ, self.setup.state), row, stamp)
 
     def _finish(self):
@@ -265,7 +261,8 @@ class OccupantPlant(C.ModelNode):
         if self.mode == 'lockstep' and now - self.wait_since > self.input_timeout_s:
             t_ns = self.k * self.period_ns
             held = not (self.accel.covers(t_ns) and self.pretension.covers(t_ns))
-            if held and self.started and not self.vehicle_hold:
+            ever = bool(self.accel.t_ns) and bool(self.pretension.t_ns)
+            if held and ever and self.started and not self.vehicle_hold:
                 self.get_logger().warning(f'no vehicle data for t = {t_ns * 1e-9:.3f} s: '
                                           'holding the last sample')
                 self.vehicle_hold = True
@@ -275,7 +272,11 @@ class OccupantPlant(C.ModelNode):
                 (self.mode == 'live' or now - self.wait_since > self.control_timeout_s):
             self._set_fallback(True)
         if self.mode == 'lockstep' and now - self.wait_since > 0.25:
-            self.outputs.clock_and_angles(self.k * self.period_s, self.angles, self.rates)
+            # Stalled: replay the recent samples (one may have been lost on the way to a
+            # late node) and the current one, with the time.
+            first = max(0, self.k - C.REPLAY_STEPS)
+            self.outputs.replay_angles(self.out[first:self.k], first, self.period_s)
+            self._publish_angles(clock=True)
 
     def _set_fallback(self, on):
         self.fallback = on
@@ -344,13 +345,18 @@ class OccupantPlant(C.ModelNode):
             level, msg = 2, 'no control: fallback (u = 0, activations decay to co-contraction)'
         elif not self.started:
             level, msg = 1, 'waiting for the first control (joint_sensor, controller)'
+        elif not (self.accel.t_ns and self.pretension.t_ns):
+            level, msg = 1, 'waiting for the first vehicle sample (vehicle_source)'
         elif self.vehicle_hold or self.gate.total() or self.stats['late_controls']:
             level = 1
             msg = self.gate.last_reason or ('vehicle input held' if self.vehicle_hold
                                             else 'late controls')
         else:
             level, msg = 0, 'done' if self.finished.done() else 'running'
-        values = {'t_s': f'{self.k * self.period_s:.3f}', **self.graph_stats()}
+        values = {'t_s': f'{self.k * self.period_s:.3f}', **self.graph_stats(),
+                  'queued_controls': len(self.controls),
+                  'vehicle_until_s': ' '.join(f'{st.t_ns[-1] * 1e-9:.3f}' if st.t_ns else '-'
+                                              for st in (self.accel, self.pretension))}
         if self.gate.last_reason:
             values['last_rejected'] = self.gate.last_reason
         return level, msg, values

@@ -1,9 +1,10 @@
 """
 postural_controller: the seven PID loops with their references (Östh 2014, Eq. A10-A12).
 
-Subscribes ``occupant/delayed_angles`` (sensor_msgs/JointState) and
-``vehicle/accel`` (geometry_msgs/AccelStamped); for each delayed sample of step
-k it runs ``PostureController.step`` with the vehicle deceleration at t_k and
+Subscribes ``occupant/delayed_angles`` (sensor_msgs/JointState) and, while the
+reference is anticipatory (driver braking), ``vehicle/accel``
+(geometry_msgs/AccelStamped); for each delayed sample of step k it runs
+``PostureController.step`` with the vehicle deceleration at t_k and
 publishes ``occupant/control`` (sensor_msgs/JointState, names = CONTROLLERS,
 effort = u, position = reference r), stamped t_k.  The PID state starts from
 ``loop.settle`` (the same numbers as the batch runner's).
@@ -11,8 +12,8 @@ effort = u, position = reference r), stamped t_k.  The PID state starts from
 Parameters per controller c: ``c.kp``, ``c.ki``, ``c.kd`` (effective gains: Table
 A1 x control.gain_scale), ``c.t_f`` and ``c.anticipation_rad_per_mps2``, plus
 ``anticipatory``; all may be changed at run time (checked, applied at the next
-step).  In lockstep a step waits for its vehicle sample; in live mode the
-latest one is held.
+step).  In lockstep an anticipatory step waits for its vehicle sample (held
+after ``input_timeout_s``); in live mode the latest one is used.
 """
 import math
 
@@ -48,18 +49,19 @@ class PosturalController(C.ModelNode):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.vehicle = C.StampedInput()
         self.pending = {}
+        self.sent = {}          # step -> (u, r) published: repeated when a step is replayed
         self.last_k = -1
         self.input_timeout_s = C.declare(self, 'input_timeout_s', 0.5, 'lockstep: vehicle data '
-                                         'missing this long (wall clock) are held (last '
-                                         'sample, 0 before any) and counted', 0.01, 60.0)
+                                         'missing this long (wall clock, after the first '
+                                         'sample) are held and counted', 0.01, 60.0)
         self.vehicle_hold = False
         self.wait_since = None
         self.missing_vehicle = 0
         self.msg = C.joint_state(CONTROLLERS)
-        from geometry_msgs.msg import AccelStamped
+        self.accel_sub = None
         self.pub = self.create_publisher(type(self.msg), C.CONTROL, C.LOOP_QOS)
         self.create_subscription(type(self.msg), C.DELAYED, self._on_delayed, C.LOOP_QOS)
-        self.create_subscription(AccelStamped, C.ACCEL, self._on_accel, C.VEHICLE_QOS)
+        self._follow_vehicle()
         self.create_timer(0.05, self._watchdog, clock=self.steady)
 
     def _declare_parameters(self):
@@ -97,6 +99,8 @@ class PosturalController(C.ModelNode):
             name, _, field = p.name.rpartition('.')
             if p.name == 'anticipatory':
                 ctl.anticipatory = bool(p.value)
+                if hasattr(self, 'accel_sub'):
+                    self._follow_vehicle()
             if name not in CONTROLLERS:
                 continue
             i = CONTROLLERS.index(name)
@@ -110,6 +114,13 @@ class PosturalController(C.ModelNode):
         if gains:
             ctl.set_gains(**gains)
 
+    def _follow_vehicle(self):
+        """Subscribe to vehicle/accel only while the reference needs it (anticipatory)."""
+        from geometry_msgs.msg import AccelStamped
+        if self.ctl.anticipatory and self.accel_sub is None:
+            self.accel_sub = self.create_subscription(AccelStamped, C.ACCEL, self._on_accel,
+                                                      C.VEHICLE_QOS)
+
     def _on_accel(self, msg):
         """Store a vehicle sample; run steps that were waiting for it (lockstep)."""
         self.vehicle.push(C.stamp_ns(msg.header.stamp), msg.accel.linear.x)
@@ -120,8 +131,8 @@ class PosturalController(C.ModelNode):
         """Queue the delayed angles of step k and run every step whose inputs are here."""
         k = C.step_of(msg.header.stamp, self.period_ns)
         if k <= self.last_k:
-            if k == self.last_k:  # a stalled step repeated upstream: repeat the answer
-                self.pub.publish(self.msg)
+            if k in self.sent:    # a replayed step: repeat the answer
+                self._publish(k, *self.sent[k])
             return
         self.pending[k] = C.values(msg, 'position', CONTROLLERS)
         self._run_pending()
@@ -130,7 +141,7 @@ class PosturalController(C.ModelNode):
         """Lockstep: hold the vehicle input when it has been missing for input_timeout_s."""
         import time
         if self.pending and self.wait_since is not None and not self.vehicle_hold and \
-                time.monotonic() - self.wait_since > self.input_timeout_s:
+                self.vehicle.t_ns and time.monotonic() - self.wait_since > self.input_timeout_s:
             self.get_logger().warning('no vehicle data: holding the last sample')
             self.vehicle_hold = True
             self._run_pending()
@@ -139,8 +150,12 @@ class PosturalController(C.ModelNode):
         """Compute and publish u for the queued steps, in order."""
         import time
         for k in sorted(self.pending):
+            if self.last_k < 0 and k >= C.JOIN_STEP:
+                self.last_k = k - 1   # joined a running graph: start here
+            if self.mode == 'lockstep' and k != self.last_k + 1:
+                return                # a step is missing: wait for its replay
             t_ns = k * self.period_ns
-            covered = self.vehicle.covers(t_ns)
+            covered = self.vehicle.covers(t_ns) or not self.ctl.anticipatory
             if self.mode == 'lockstep' and not covered and not self.vehicle_hold:
                 if self.wait_since is None:
                     self.wait_since = time.monotonic()
@@ -148,17 +163,23 @@ class PosturalController(C.ModelNode):
             self.wait_since = None
             if covered:
                 self.vehicle_hold = False
-            accel = self.vehicle.at(t_ns)
+            accel = self.vehicle.at(t_ns) if self.ctl.anticipatory else 0.0
             if accel is None or not covered:
                 self.missing_vehicle += 1
             if accel is None:
                 accel = 0.0
             u = self.ctl.step(self.pending.pop(k), -accel)
             self.last_k = k
-            self.msg.header.stamp = C.to_stamp(k * self.period_s)
-            self.msg.effort = C.farray(u)
-            self.msg.position = C.farray(self.ctl.reference)
-            self.pub.publish(self.msg)
+            self.sent[k] = (u.copy(), self.ctl.reference.copy())
+            self.sent.pop(k - C.REPLAY_STEPS - 1, None)
+            self._publish(k, u, self.ctl.reference)
+
+    def _publish(self, k, u, reference):
+        """Publish the control of step k."""
+        self.msg.header.stamp = C.to_stamp(k * self.period_s)
+        self.msg.effort = C.farray(u)
+        self.msg.position = C.farray(reference)
+        self.pub.publish(self.msg)
 
     def status(self):
         """Report the last step computed and any wait for vehicle data."""
