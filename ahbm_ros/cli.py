@@ -8,9 +8,10 @@ import argparse
 import contextlib
 import importlib
 import os
+import signal
 import sys
 
-from ahbm_ros import __version__
+from ahbm_ros import __version__, interrupts
 from ahbm_ros.errors import AhbmError
 
 COMMANDS = ('run', 'launch', 'validate', 'report', 'scenarios', 'sweep', 'tune')
@@ -37,7 +38,9 @@ examples:
 
 `ahbm COMMAND --help` explains each command. Exit status: 0 success,
 1 a run diverged or a validation target failed, 2 usage or configuration
-error, 130 interrupted."""
+error, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM; `ahbm launch`
+exits 130 for it once the nodes run). Either signal unwinds the command:
+nothing is left half-written."""
 
 
 def build_parser():
@@ -53,7 +56,25 @@ def build_parser():
 
 
 def main(argv=None):
-    """Parse ``argv`` (default sys.argv[1:]), run the command; return the exit status."""
+    """
+    Parse ``argv`` (default sys.argv[1:]), run the command; return the exit status.
+
+    Ctrl-C and SIGTERM unwind every command (``ahbm_ros.interrupts``): exit 130 and 143,
+    one line on stderr, no traceback, no half-written output.
+    """
+    try:
+        with interrupts.unwinding():
+            return _run_command(argv)
+    except interrupts.Terminated:
+        print('ahbm: terminated (no partial outputs are left behind)', file=sys.stderr)
+        return interrupts.STATUS[signal.SIGTERM]
+    except KeyboardInterrupt:
+        print('\nahbm: interrupted (no partial outputs are left behind)', file=sys.stderr)
+        return interrupts.STATUS[signal.SIGINT]
+
+
+def _run_command(argv):
+    """Do the work of :func:`main`: parse, run, turn reported errors into exit statuses."""
     try:
         parser = build_parser()
         try:
@@ -64,14 +85,10 @@ def main(argv=None):
     except AhbmError as exc:
         print(f'ahbm: error: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print('\nahbm: interrupted (no partial outputs are left behind)', file=sys.stderr)
-        return 130
     except BrokenPipeError:         # stdout closed early, e.g. `ahbm scenarios NAME | head`
         with contextlib.suppress(OSError, ValueError, AttributeError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-
 
 if __name__ == '__main__':
     raise SystemExit(main())

@@ -28,13 +28,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 SCENARIO = 'aeb_driver_standard'
 
 
-def batch_rtf(flat):
-    """Real-time factor of ahbm run (loop.run) on the same scenario."""
+def batch_rtf(flat, repeat):
+    """Real-time factor of the batch runner's event loop (build and settling subtracted)."""
     from ahbm_ros.model import loop
-    loop.run(flat)                              # compile / load the kernels
-    start = time.perf_counter()
-    loop.run(flat)
-    return flat['sim.end_s'] / (time.perf_counter() - start)
+    short = dict(flat, **{'sim.end_s': flat['control.period_s']})
+
+    def wall(f):
+        start = time.perf_counter()
+        loop.run(f)
+        return time.perf_counter() - start
+    wall(flat)                                  # compile / load the kernels
+    full = statistics.median(wall(flat) for _ in range(repeat))
+    setup = statistics.median(wall(short) for _ in range(repeat))
+    return flat['sim.end_s'] / (full - setup)
 
 
 def in_process(flat, mode, executor):
@@ -65,8 +71,8 @@ def main():
     flat = load_scenario(SCENARIO)
     print(f'{SCENARIO}: {flat["sim.end_s"]:g} s simulated at {flat["control.period_s"]:g} s '
           f'control period; {os.cpu_count()} cores; median of {args.repeat} runs')
-    b = batch_rtf(flat)
-    print(f'batch runner (ahbm run)                 RTF {b:7.1f}x')
+    b = batch_rtf(flat, args.repeat)
+    print(f'{"batch runner (ahbm run), event loop":<40} RTF {b:7.1f}x')
     rows = []
     for label, run in (('lockstep, 1 process, EventsExecutor',
                         lambda: in_process(flat, 'lockstep', 'events')),

@@ -13,9 +13,11 @@ vehicle_source:
 postural_controller:
   ros__parameters:
     input_timeout_s: 0.5
+    vehicle_stamps: event
 passive_controller:
   ros__parameters:
     input_timeout_s: 0.5
+    vehicle_stamps: event
 occupant_plant:
   ros__parameters:
     clock_every: 10
@@ -32,3 +34,4 @@ occupant_plant:
     out_dir: ''
     output_every: 10
     vehicle_source: ''
+    vehicle_stamps: event

@@ -114,9 +114,15 @@ def test_ahbm_launch_processes_writes_run_folder_equal_to_batch(ros_domain, tmp_
     """`ahbm launch` (a process per node) writes the ahbm run folder, with batch numbers."""
     out = tmp_path / 'graph'
     sets = [a for k, v in SHORT for a in ('--set', f'{k}={v}')]
-    proc = _launch([NAME, *sets, '--out', str(out), '--quiet'])
+    bag = tmp_path / 'graph.mcap'
+    proc = _launch([NAME, *sets, '--out', str(out), '--quiet', '--bag', str(bag)])
     _stdout, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as reader:
+        heads = [c for c in reader.connections if c.topic == '/occupant/landmarks/head_cg']
+        stamps = [t for _c, t, _raw in reader.messages(connections=heads)]
+    assert len(stamps) == 601 and stamps[1] - stamps[0] == 1_000_000   # one per 1 ms step
     doc = json.loads((out / 'summary.json').read_text())
     assert doc['error'] is None and doc['graph']['steps'] == 601
     assert doc['graph']['mode'] == 'lockstep' and doc['graph']['fallback_steps'] == 0
@@ -247,3 +253,26 @@ def test_nodes_started_in_reverse_order_late_no_deadlock(ros_domain, tmp_path):
     batch = loop.run(flat)
     np.testing.assert_array_equal(np.asarray(cols['head_cg_dx_m']),
                                   batch.columns['head_cg_dx_m'])
+
+
+def test_sample_bags_replay_through_the_graph(ros_domain, tmp_path):
+    """Issue 5: a sample bag drives the graph exactly as it drives the batch runner."""
+    from ahbm_ros.io.bags import load_vehicle_series
+    flat = load_scenario(NAME, [('sim.end_s', 1.0), ('sim.settle_s', 0.4)])
+    vehicle = load_vehicle_series(REPO / 'bags' / 'vehicle_log_imu',
+                                  REPO / 'config' / 'vehicle_mapping_imu.yaml')
+    batch = loop.run(flat, vehicle=vehicle)
+    result, _stats, _ = run_in_process(flat, vehicle=vehicle)
+    assert not result.error and _peak(batch.columns) > 0.02
+    np.testing.assert_array_equal(result.columns['head_cg_dx_m'], batch.columns['head_cg_dx_m'])
+    np.testing.assert_array_equal(result.columns['vehicle_accel_x_mps2'],
+                                  batch.columns['vehicle_accel_x_mps2'])
+    # The command line path: one process per node, the bag handed to vehicle_source.
+    out = tmp_path / 'bag'
+    proc = _launch([NAME, '--vehicle-bag', str(REPO / 'bags' / 'aeb_11mps2'), '--set',
+                    'sim.end_s=0.8', '--set', 'sim.settle_s=0.4', '--out', str(out), '-q'])
+    _o, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    doc = json.loads((out / 'summary.json').read_text())
+    assert doc['vehicle_source'].endswith('aeb_11mps2') and doc['graph']['steps'] == 801
+    assert doc['summary']['head_forward_peak_mm'] > 20

@@ -153,3 +153,28 @@ def test_graph_divergence_names_step_and_keeps_rows(graph_of, ros_domain):
     assert g.plant.status()[0] == 2
     assert len(res.columns['t_s']) == len(batch.columns['t_s'])
     np.testing.assert_array_equal(res.columns['head_cg_dx_m'], batch.columns['head_cg_dx_m'])
+
+
+def test_live_real_vehicle_topics_timed_on_arrival(graph_of):
+    """vehicle_stamps=arrival: wall-clock-stamped samples (a real car) drive the plant."""
+    from geometry_msgs.msg import AccelStamped, WrenchStamped
+    g = graph_of([('sim.end_s', 1.5)], mode='live', vehicle_stamps='arrival')
+    plant = g.plant
+    g.remove(g.nodes[0])                             # no vehicle_source: a "real vehicle"
+    inject = g.add(_injector(g))
+    accel_pub = inject.create_publisher(AccelStamped, C.ACCEL, C.VEHICLE_QOS)
+    pt_pub = inject.create_publisher(WrenchStamped, C.PRETENSION, C.VEHICLE_QOS)
+    assert g.spin(until=lambda: plant.k >= 300, timeout_s=60)
+    for value in (-6.5, -6.5):                       # stamps in wall time, 1.8e9 s
+        a, w = AccelStamped(), WrenchStamped()
+        a.header.frame_id = w.header.frame_id = C.FRAME_ID
+        a.header.stamp = w.header.stamp = C.to_stamp(1.8e9)
+        a.accel.linear.x = value
+        accel_pub.publish(a)
+        pt_pub.publish(w)
+    assert g.spin(until=lambda: plant.k >= 900, timeout_s=30)
+    assert plant.gate.total() == 0
+    res = plant.result()
+    accel = res.columns['vehicle_accel_x_mps2']
+    assert np.all(accel[850:900] == -6.5)            # held from its arrival on
+    assert res.columns['head_cg_dx_m'][899] > 0.01   # and the occupant moves forward

@@ -5,6 +5,7 @@ from pathlib import Path
 import sys
 
 from ahbm_ros.commands import Progress, add_input_options, load_inputs
+from ahbm_ros.interrupts import Terminated
 
 DESCRIPTION = """\
 Run one scenario through the live node graph: vehicle_source -> joint_sensor
@@ -26,7 +27,7 @@ examples:
   ahbm launch aeb_driver_standard --single-process --out out/graph
   ahbm launch aeb_passenger_standard --controller passive_controller
   ahbm launch aeb_driver_standard --mode live
-  ahbm launch aeb_driver_standard --vehicle-bag bags/aeb_11mps2
+  ahbm launch aeb_driver_standard --vehicle-bag bags/aeb_11mps2 --bag out/graph.mcap
 
 Ctrl-C or SIGTERM stops every node within 2 s; what was recorded is written
 (timeseries.csv and summary.json; `ahbm report DIR` draws the plots later).
@@ -52,6 +53,11 @@ def register(subparsers):
                    help='controller node to run (passive_controller: co-contraction only)')
     p.add_argument('--out', metavar='DIR',
                    help='run folder to write (replaced as a whole; default out/<scenario>)')
+    p.add_argument('--bag', metavar='PATH',
+                   help='also write the recorded run as a rosbag2 bag of the graph topics, '
+                        'as `ahbm run --bag` does (MCAP; .db3 or --bag-storage for sqlite3)')
+    p.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default=None,
+                   help='storage of --bag (default mcap)')
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar, no node logs and no summary table')
     p.set_defaults(func=main)
@@ -74,17 +80,18 @@ def main(args):
               file=sys.stderr)
     interrupted = False
     with Progress(total, label=flat['name'], enabled=not args.quiet) as progress:
-        if args.single_process:
-            result, _stats, interrupted = launch_graph.run_in_process(
-                flat, args.mode, out, vehicle, args.controller, progress, plant_params=plant)
-            status = 1 if result.error and not interrupted else 0
-        else:
-            try:
+        try:
+            if args.single_process:
+                result, _stats, interrupted = launch_graph.run_in_process(
+                    flat, args.mode, out, vehicle, args.controller, progress,
+                    plant_params=plant)
+                status = 1 if result.error and not interrupted else 0
+            else:
                 status = launch_graph.run_processes(
                     flat, args.mode, out, vehicle, args.controller, progress, plant,
                     log=subprocess.DEVNULL if args.quiet else None)
-            except KeyboardInterrupt:
-                interrupted, status = True, 130
+        except (KeyboardInterrupt, Terminated):   # SIGTERM stops the graph like Ctrl-C
+            interrupted, status = True, 130
     summary_file = out / 'summary.json'
     if interrupted:
         kept = f'; what was recorded is in {out}' if summary_file.is_file() else ''
@@ -103,7 +110,20 @@ def main(args):
               f'{graph.get("rejected_inputs")})\n')
         print('\n'.join(format_summary(doc['summary'])))
         print(f'\noutputs in {out}')
+    if args.bag:
+        _write_bag(args, out, flat)
     if doc.get('error'):
         print(f'ahbm: error: {doc["error"]}', file=sys.stderr)
         return 1
     return 0 if status == 0 else 1
+
+
+def _write_bag(args, out, flat):
+    """Write the plant's record as the graph's topics (the same bag `ahbm run --bag` writes)."""
+    from ahbm_ros.io.bags import write_bag
+    from ahbm_ros.io.timeseries import read_csv
+    storage = args.bag_storage or ('sqlite3' if args.bag.endswith('.db3') else 'mcap')
+    write_bag(args.bag, read_csv(out / 'timeseries.csv'), flat, storage=storage,
+              custom_data={'ahbm.source': 'ahbm_ros node graph (occupant_plant record)'})
+    if not args.quiet:
+        print(f'bag written to {args.bag} ({storage})', file=sys.stderr)

@@ -1,9 +1,7 @@
 """``ahbm run``: run one scenario and write its run folder."""
 import argparse
-import contextlib
 from pathlib import Path
 import re
-import signal
 import sys
 
 from ahbm_ros.commands import add_input_options, load_inputs, run_with_progress
@@ -91,41 +89,13 @@ def format_targets(name, summary):
             for r in validation.evaluate(single, {name: summary})]
 
 
-class Terminated(BaseException):
-    """SIGTERM arrived: unwinds the run like Ctrl-C, so no half-written output is left."""
-
-
-def _raise_terminated(signum, frame):
-    """SIGTERM handler: raise :class:`Terminated` in the main thread."""
-    raise Terminated(signum)
-
-
-@contextlib.contextmanager
-def sigterm_unwinds():
-    """Within the block, SIGTERM raises Terminated (main thread only; else unchanged)."""
-    try:
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
-    except ValueError:   # not the main thread: signals are not ours to handle
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
-
-
 def main(args):
-    """Run the scenario, write the run folder, print the summary; return the exit status."""
-    try:
-        with sigterm_unwinds():
-            return _run(args)
-    except Terminated:
-        print('ahbm: terminated (no partial outputs are left behind)', file=sys.stderr)
-        return 128 + signal.SIGTERM
+    """
+    Run the scenario, write the run folder, print the summary; return the exit status.
 
-
-def _run(args):
-    """Do the work of :func:`main` (SIGTERM and Ctrl-C unwind it)."""
+    Ctrl-C and SIGTERM unwind it (``ahbm_ros.cli`` exits 130 / 143): the run folder is
+    written under a temporary name and renamed when complete, so it is never half-written.
+    """
     from ahbm_ros.io.outputs import check_replaceable, run_files, write_run
 
     flat, vehicle, note = load_inputs(args)

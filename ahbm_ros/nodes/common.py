@@ -42,6 +42,7 @@ FORCES = {'belt_shoulder_force_n': 'occupant/belt/shoulder',
           'belt_lap_force_n': 'occupant/belt/lap', 'seat_pan_force_n': 'occupant/seat/pan',
           'seat_back_force_n': 'occupant/seat/back', 'wheel_force_n': 'occupant/steering_wheel'}
 MODES = ('lockstep', 'live')
+VEHICLE_STAMPS = ('event', 'arrival')
 #: Lockstep repair: a plant that stalls re-publishes its last REPLAY_STEPS angle samples, the
 #: sensor re-answers them and the controller repeats its cached controls, so a sample lost
 #: on the way (e.g. a late joiner's first burst) is filled in and the loop never deadlocks.
@@ -173,16 +174,20 @@ class InputGate:
         self.rejected = {}
         self.last_reason = ''
 
-    def check(self, topic, msg, values, lo, hi, now_ns, stamps=True):
+    def check(self, topic, msg, values, lo, hi, now_ns, stamps='event'):
         """
         Return None if the sample is good, else why it is rejected (and count it).
 
-        ``stamps=False`` (control-loop topics, keyed by step; frame-less): check only
-        the values and that the stamp is not too far ahead.
+        ``stamps``: 'event' (vehicle data stamped in event time: every check), 'loop'
+        (control-loop topics, keyed by step, frame-less: values and not too far ahead) or
+        'arrival' (a real vehicle's data, timed on arrival: frame and values only).
         """
         t_ns = stamp_ns(msg.header.stamp)
         kind = reason = None
-        if stamps and msg.header.frame_id != self.frame_id:
+        framed = stamps != 'loop'
+        timed = stamps != 'arrival'
+        stamps = stamps == 'event'
+        if framed and msg.header.frame_id != self.frame_id:
             kind, reason = 'frame_id', f'frame_id {msg.header.frame_id!r}, expected ' \
                 f'{self.frame_id!r}'
         elif not _within(values, lo, hi):
@@ -191,7 +196,7 @@ class InputGate:
             else:
                 bad = values[(values < lo) | (values > hi)][0]
                 kind, reason = 'range', f'value {bad:g} outside [{lo:g}, {hi:g}]'
-        elif t_ns > now_ns + self.max_future_ns:
+        elif timed and t_ns > now_ns + self.max_future_ns:
             kind, reason = 'future', f'stamp {t_ns * 1e-9:.3f} s too far ahead of ' \
                 f't = {now_ns * 1e-9:.3f} s'
         elif stamps and t_ns < now_ns - self.max_past_ns:

@@ -81,14 +81,19 @@ class JointSensor(C.ModelNode):
         y = C.values(msg, 'position', CONTROLLERS)
         if self.last_k < 0 and k >= C.JOIN_STEP:
             self.last_k = k - 1                   # joined a running graph: start here
-        if self.mode == 'lockstep' and k > self.last_k + 1:
+        if self.mode == 'lockstep' and self.last_k + 1 < k <= self.last_k + C.REPLAY_STEPS:
             self.pending[k] = y                   # a sample is missing: wait for its replay
             return
         rows = self.history.shape[0]
         for j in range(max(self.last_k + 1, k - rows), k):
-            # Live mode, samples never received: hold the previous one.
+            # Live mode, or beyond the replay window: a sample never received holds the
+            # previous one.
+            if j in self.pending:
+                self.last_y = self.pending.pop(j)
+            else:
+                self.gaps += 1
             self._push(j, self.last_y)
-            self.gaps += 1
+        self.pending = {j: v for j, v in self.pending.items() if j > k}
         self._push(k, y)
         self.last_k = k
         self.last_y = y

@@ -106,6 +106,10 @@ class OccupantPlant(C.ModelNode):
                               'steps', 1, 100000, read_only=True)
         self.vehicle_source = d(self, 'vehicle_source', '', 'where the vehicle data come from, '
                                 'for the summary (e.g. a bag path)', read_only=True) or None
+        self.vehicle_stamps = d(self, 'vehicle_stamps', 'event', 'event: vehicle samples are '
+                                'stamped in event time (vehicle_source, bags); arrival: a real '
+                                "vehicle's topics, each sample holds from its arrival (live)",
+                                read_only=True, choices=C.VEHICLE_STAMPS)
         self.frame_id = d(self, 'frame_id', C.FRAME_ID, 'frame of the vehicle inputs and the '
                           'outputs (REP-103 vehicle frame)', read_only=True)
         self.max_accel = d(self, 'max_accel_mps2', 30.0, 'reject vehicle acceleration samples '
@@ -146,7 +150,7 @@ class OccupantPlant(C.ModelNode):
             return self._reject(C.CONTROL, str(exc))
         lim = self.max_control
         if self.gate.check(C.CONTROL, msg, np.concatenate((u, r)), -lim, lim, self._now_ns(),
-                           stamps=False) is None:
+                           stamps='loop') is None:
             k = C.step_of(msg.header.stamp, self.period_ns)
             if k >= self.k:
                 self.controls[k] = (u, r)
@@ -165,8 +169,11 @@ class OccupantPlant(C.ModelNode):
                       self.pretension)
 
     def _vehicle(self, topic, msg, value, lo, hi, store):
-        if self.gate.check(topic, msg, np.array([value]), lo, hi, self._now_ns()) is None:
-            store.push(C.stamp_ns(msg.header.stamp), float(value))
+        now = self._now_ns()
+        if self.gate.check(topic, msg, np.array([value]), lo, hi, now,
+                           self.vehicle_stamps) is None:
+            arrival = self.vehicle_stamps == 'arrival'
+            store.push(now if arrival else C.stamp_ns(msg.header.stamp), float(value))
             self._advance()
 
     def _reject(self, topic, reason):

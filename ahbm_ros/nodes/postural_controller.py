@@ -50,10 +50,15 @@ class PosturalController(C.ModelNode):
         self.vehicle = C.StampedInput()
         self.pending = {}
         self.sent = {}          # step -> (u, r) published: repeated when a step is replayed
+        self.skipped = 0
         self.last_k = -1
         self.input_timeout_s = C.declare(self, 'input_timeout_s', 0.5, 'lockstep: vehicle data '
                                          'missing this long (wall clock, after the first '
                                          'sample) are held and counted', 0.01, 60.0)
+        self.vehicle_stamps = C.declare(self, 'vehicle_stamps', 'event', 'event: vehicle '
+                                        'samples stamped in event time; arrival: timed on '
+                                        "arrival (a real vehicle's topics, live mode)",
+                                        read_only=True, choices=C.VEHICLE_STAMPS)
         self.vehicle_hold = False
         self.wait_since = None
         self.missing_vehicle = 0
@@ -123,7 +128,9 @@ class PosturalController(C.ModelNode):
 
     def _on_accel(self, msg):
         """Store a vehicle sample; run steps that were waiting for it (lockstep)."""
-        self.vehicle.push(C.stamp_ns(msg.header.stamp), msg.accel.linear.x)
+        t_ns = (self.last_k + 1) * self.period_ns if self.vehicle_stamps == 'arrival' else \
+            C.stamp_ns(msg.header.stamp)
+        self.vehicle.push(t_ns, msg.accel.linear.x)
         if self.pending:
             self._run_pending()
 
@@ -153,7 +160,13 @@ class PosturalController(C.ModelNode):
             if self.last_k < 0 and k >= C.JOIN_STEP:
                 self.last_k = k - 1   # joined a running graph: start here
             if self.mode == 'lockstep' and k != self.last_k + 1:
-                return                # a step is missing: wait for its replay
+                if max(self.pending) - self.last_k <= C.REPLAY_STEPS:
+                    return            # a step is missing: wait for its replay
+                # Beyond the replay window: it will not come back; go on from here.
+                self.get_logger().warning(f'steps {self.last_k + 1}..{k - 1} never arrived: '
+                                          'skipped')
+                self.skipped += k - self.last_k - 1
+                self.last_k = k - 1
             t_ns = k * self.period_ns
             covered = self.vehicle.covers(t_ns) or not self.ctl.anticipatory
             if self.mode == 'lockstep' and not covered and not self.vehicle_hold:
@@ -186,9 +199,10 @@ class PosturalController(C.ModelNode):
         waiting = bool(self.pending)
         msg = f'step {self.last_k}' + (' (vehicle data held)' if self.vehicle_hold else
                                        ' (waiting for vehicle data)' if waiting else '')
-        return (1 if self.missing_vehicle else 0), msg, {
+        return (1 if self.missing_vehicle or self.skipped else 0), msg, {
             'last_t_s': f'{self.last_k * self.period_s:.3f}', 'passive': self.PASSIVE,
-            'vehicle_samples_missing': self.missing_vehicle, 'queued_steps': len(self.pending)}
+            'vehicle_samples_missing': self.missing_vehicle, 'queued_steps': len(self.pending),
+            'skipped_steps': self.skipped}
 
 
 def main(args=None):
