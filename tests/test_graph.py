@@ -22,28 +22,25 @@ from ahbm_ros.nodes.launch_graph import Graph, run_in_process
 NAME = 'aeb_driver_standard'
 SHORT = [('sim.end_s', 0.6), ('sim.settle_s', 0.4), ('pulse.onset_s', 0.1)]
 REPO = Path(__file__).resolve().parents[1]
-# The topics and types the README's topic table documents.
-DOCUMENTED = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/vehicle/accel': 'geometry_msgs/msg/AccelStamped',
-    '/vehicle/belt_pretension': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/controlled_angles': 'sensor_msgs/msg/JointState',
-    '/occupant/delayed_angles': 'sensor_msgs/msg/JointState',
-    '/occupant/control': 'sensor_msgs/msg/JointState',
-    '/occupant/joint_states': 'sensor_msgs/msg/JointState',
-    '/occupant/muscles': 'sensor_msgs/msg/JointState',
-    '/occupant/landmarks/head_cg': 'geometry_msgs/msg/PointStamped',
-    '/occupant/landmarks/head_cg/displacement': 'geometry_msgs/msg/PointStamped',
-    '/occupant/landmarks/t1': 'geometry_msgs/msg/PointStamped',
-    '/occupant/landmarks/sternum': 'geometry_msgs/msg/PointStamped',
-    '/occupant/belt/shoulder': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/belt/lap': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/seat/pan': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/seat/back': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/steering_wheel': 'geometry_msgs/msg/WrenchStamped',
-    '/occupant/markers': 'visualization_msgs/msg/MarkerArray',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
+
+
+def readme_topics():
+    """Return {topic: 'pkg/msg/Type'} from the README's topic table (braces expanded)."""
+    import itertools
+    import re
+    text = (REPO / 'README.md').read_text(encoding='utf-8')
+    table = text.split('### Topics', 1)[1].split('\n#', 1)[0]
+    topics = {}
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip().strip('|').split('|')]
+        if len(cells) < 2 or not cells[0].startswith('`/'):
+            continue
+        pkg, name = cells[1].split('/')
+        for spec in re.findall(r'`([^`]+)`', cells[0]):
+            parts = [p.split(',') for p in re.split(r'[{}]', spec)]
+            for combo in itertools.product(*parts):
+                topics[''.join(combo)] = f'{pkg}/msg/{name}'
+    return topics
 
 
 def _env():
@@ -212,11 +209,13 @@ def test_plain_subscriber_sees_documented_topics(ros_domain, tmp_path):
     try:
         deadline = time.monotonic() + 90
         types = {}
+        documented = readme_topics()
+        assert len(documented) == 21 and '/occupant/steering_wheel' in documented
         while time.monotonic() < deadline and (len(got) < 50 or
-                                               not set(DOCUMENTED) <= set(types)):
+                                               not set(documented) <= set(types)):
             ex.spin_once(timeout_sec=0.1)
             types = {name: t[0] for name, t in node.get_topic_names_and_types()}
-        for topic, msgtype in DOCUMENTED.items():
+        for topic, msgtype in documented.items():
             assert types.get(topic) == msgtype, topic
         assert len(got) >= 50 and got[-1].header.frame_id == C.FRAME_ID
         stamps = [C.stamp_ns(m.header.stamp) for m in got]
@@ -276,3 +275,9 @@ def test_sample_bags_replay_through_the_graph(ros_domain, tmp_path):
     doc = json.loads((out / 'summary.json').read_text())
     assert doc['vehicle_source'].endswith('aeb_11mps2') and doc['graph']['steps'] == 801
     assert doc['summary']['head_forward_peak_mm'] > 20
+
+
+def test_readme_topic_table_is_what_bags_and_nodes_use():
+    """The README's topics are exactly the graph topics the bag writer knows (bag_schema)."""
+    from ahbm_ros.io.bag_schema import GRAPH_TOPICS
+    assert readme_topics() == GRAPH_TOPICS

@@ -12,10 +12,8 @@ from ahbm_ros.model.scenario import load_scenario
 from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.launch_graph import Graph
 from ahbm_ros.nodes.postural_controller import PosturalController
-
-NAME = 'aeb_driver_standard'
-TIMEOUT_S = 0.3
-BASE = [('sim.settle_s', 0.4), ('pulse.onset_s', 0.1)]
+from tests.robust_graphs import (BACKWARDS, BAD, INJECT_AFTER_STEP, NAME, bad_accel,
+                                 make_graph, injector as _injector)
 
 
 @pytest.fixture
@@ -24,9 +22,7 @@ def graph_of(ros_domain):
     made = []
 
     def make(sets, mode='lockstep', name=NAME, **plant):
-        plant.setdefault('control_timeout_s', TIMEOUT_S)
-        plant.setdefault('input_timeout_s', TIMEOUT_S)
-        g = Graph(load_scenario(name, BASE + sets), mode=mode, plant_params=plant)
+        g = make_graph(sets, mode, name, **plant)
         made.append(g)
         return g
     yield make
@@ -85,16 +81,6 @@ def test_vehicle_source_killed_input_held_and_flagged(graph_of):
     assert plant.status()[0] == 1 or plant.finished.done()
 
 
-BAD = [  # (what, frame, stamp offset from now in s, value): every one must be rejected
-    ('nan', C.FRAME_ID, 0.05, float('nan')),
-    ('inf', C.FRAME_ID, 0.05, float('inf')),
-    ('range', C.FRAME_ID, 0.05, -45.0),
-    ('frame', 'map', 0.05, -5.0),
-    ('future', C.FRAME_ID, 30.0, -5.0),
-    ('past', C.FRAME_ID, -5.0, -5.0),
-]
-
-
 def test_live_bad_vehicle_messages_rejected_counted_reported(graph_of):
     """Live: NaN/inf, out of range, wrong frame, far-future/old stamps are all rejected."""
     from geometry_msgs.msg import AccelStamped
@@ -102,19 +88,12 @@ def test_live_bad_vehicle_messages_rejected_counted_reported(graph_of):
     plant = g.plant
     inject = g.add(_injector(g))
     pub = inject.create_publisher(AccelStamped, C.ACCEL, C.VEHICLE_QOS)
-    assert g.spin(until=lambda: plant.k >= 1200, timeout_s=60)   # 'past' needs t > max_past_s
+    # 'past' needs t > max_past_s
+    assert g.spin(until=lambda: plant.k >= INJECT_AFTER_STEP, timeout_s=60)
     for _what, frame, dt, value in BAD:
-        msg = AccelStamped()
-        msg.header.frame_id = frame
-        msg.header.stamp = C.to_stamp(max(plant.k * plant.period_s + dt, 0.0))
-        msg.accel.linear.x = value
-        pub.publish(msg)
+        pub.publish(bad_accel(plant, frame, dt, value))
     # and time going backwards: a stamp before the last accepted sample
-    msg = AccelStamped()
-    msg.header.frame_id = C.FRAME_ID
-    msg.header.stamp = C.to_stamp(max(plant.k * plant.period_s - 0.05, 0.0))
-    msg.accel.linear.x = -1.0
-    pub.publish(msg)
+    pub.publish(bad_accel(plant, *BACKWARDS[1:]))
     assert g.spin(until=lambda: plant.gate.total() >= len(BAD) + 1, timeout_s=10)
     level, text, values = plant.status()
     assert level == 1 and values['rejected_inputs'] >= len(BAD) + 1
@@ -127,11 +106,6 @@ def test_live_bad_vehicle_messages_rejected_counted_reported(graph_of):
     assert not res.error
     accel = res.columns['vehicle_accel_x_mps2']
     assert np.all(np.isfinite(accel)) and accel.min() >= -11.0 - 1e-9   # bad ones never used
-
-
-def _injector(g):
-    import rclpy
-    return rclpy.create_node('fault_injector', context=g.context)
 
 
 def test_graph_divergence_names_step_and_keeps_rows(graph_of, ros_domain):

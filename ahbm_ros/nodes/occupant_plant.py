@@ -40,6 +40,45 @@ from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.messages import PlantOutputs
 
 
+#: (attribute, parameter, default, description, lo, hi, read-only); co_contraction's default
+#: is the scenario's.
+PARAMETERS = (
+    ('out_dir', 'out_dir', '', 'write the run folder here on finish, fault or shutdown (as '
+     'ahbm run --out); empty: do not write', None, None, True),
+    ('co_contraction', 'co_contraction', 0.0, 'co-contraction added to every muscle group '
+     '(Table A2), changeable at run time', 0.0, 1.0, False),
+    ('control_timeout_s', 'control_timeout_s', 0.5, 'no control for this long (wall clock, '
+     'once the loop runs): fallback', 0.01, 60.0, False),
+    ('input_timeout_s', 'input_timeout_s', 0.5, 'lockstep: vehicle data missing this long '
+     '(wall clock, after the first sample) are held', 0.01, 60.0, False),
+    ('landmark_every', 'landmark_every', 1, 'publish the landmarks every n steps (1 = every '
+     'control period)', 1, 100000, True),
+    ('output_every', 'output_every', 10, 'publish joint states, muscles and restraint forces '
+     'every n steps', 1, 100000, True),
+    ('clock_every', 'clock_every', 10, 'publish /clock every n steps (the loop topics carry '
+     'their own stamps)', 1, 100000, True),
+    ('marker_every', 'marker_every', 20, 'publish the stick figure every n steps', 1, 100000,
+     True),
+    ('vehicle_source', 'vehicle_source', '', 'where the vehicle data come from, for the '
+     'summary (e.g. a bag path)', None, None, True),
+    ('vehicle_stamps', 'vehicle_stamps', 'event', 'event: vehicle samples are stamped in event '
+     "time (vehicle_source, bags); arrival: a real vehicle's topics, each sample holds from "
+     'its arrival (live)', None, None, True),
+    ('frame_id', 'frame_id', C.FRAME_ID, 'frame of the vehicle inputs and the outputs (REP-103 '
+     'vehicle frame)', None, None, True),
+    ('max_accel', 'max_accel_mps2', 30.0, 'reject vehicle acceleration samples beyond +-this',
+     1.0, 1e6, True),
+    ('max_pretension', 'max_pretension_n', 5000.0, 'reject pre-tension samples outside '
+     '[0, this]', 1.0, 20000.0, True),
+    ('max_control', 'max_control', 100.0, 'reject controls with |u| or |r| beyond this', 1.0,
+     1e6, True),
+    ('max_future_s', 'max_future_s', 2.0, 'reject input stamps this far ahead of the plant '
+     'time', 0.0, 60.0, True),
+    ('max_past_s', 'max_past_s', 1.0, 'reject input stamps this far behind the plant time',
+     0.0, 60.0, True),
+)
+
+
 class OccupantPlant(C.ModelNode):
     """The plant node; ``result()`` returns the run recorded so far."""
 
@@ -86,42 +125,13 @@ class OccupantPlant(C.ModelNode):
 
     def _declare_parameters(self):
         """Declare the plant's parameters (plant options beyond these: ``set``)."""
-        d = C.declare
-        self.out_dir = d(self, 'out_dir', '', 'write the run folder here on finish, fault or '
-                         'shutdown (as ahbm run --out); empty: do not write', read_only=True)
-        self.co_contraction = d(self, 'co_contraction', float(self.flat['control.co_contraction']),
-                                'co-contraction added to every muscle group (Table A2), '
-                                'changeable at run time', 0.0, 1.0)
-        self.control_timeout_s = d(self, 'control_timeout_s', 0.5, 'no control for this long '
-                                   '(wall clock, once the loop runs): fallback', 0.01, 60.0)
-        self.input_timeout_s = d(self, 'input_timeout_s', 0.5, 'lockstep: vehicle data missing '
-                                 'this long (wall clock) are held', 0.01, 60.0)
-        self.landmark_every = d(self, 'landmark_every', 1, 'publish the landmarks every n '
-                                'steps (1 = every control period)', 1, 100000, read_only=True)
-        self.output_every = d(self, 'output_every', 10, 'publish joint states, muscles and '
-                              'restraint forces every n steps', 1, 100000, read_only=True)
-        self.clock_every = d(self, 'clock_every', 10, 'publish /clock every n steps (the loop '
-                             'topics carry their own stamps)', 1, 100000, read_only=True)
-        self.marker_every = d(self, 'marker_every', 20, 'publish the stick figure every n '
-                              'steps', 1, 100000, read_only=True)
-        self.vehicle_source = d(self, 'vehicle_source', '', 'where the vehicle data come from, '
-                                'for the summary (e.g. a bag path)', read_only=True) or None
-        self.vehicle_stamps = d(self, 'vehicle_stamps', 'event', 'event: vehicle samples are '
-                                'stamped in event time (vehicle_source, bags); arrival: a real '
-                                "vehicle's topics, each sample holds from its arrival (live)",
-                                read_only=True, choices=C.VEHICLE_STAMPS)
-        self.frame_id = d(self, 'frame_id', C.FRAME_ID, 'frame of the vehicle inputs and the '
-                          'outputs (REP-103 vehicle frame)', read_only=True)
-        self.max_accel = d(self, 'max_accel_mps2', 30.0, 'reject vehicle acceleration samples '
-                           'beyond +-this', 1.0, 1e6, read_only=True)
-        self.max_pretension = d(self, 'max_pretension_n', 5000.0, 'reject pre-tension samples '
-                                'outside [0, this]', 1.0, 20000.0, read_only=True)
-        self.max_control = d(self, 'max_control', 100.0, 'reject controls with |u| or |r| '
-                             'beyond this', 1.0, 1e6, read_only=True)
-        self.max_future_s = d(self, 'max_future_s', 2.0, 'reject input stamps this far ahead '
-                              'of the plant time', 0.0, 60.0, read_only=True)
-        self.max_past_s = d(self, 'max_past_s', 1.0, 'reject input stamps this far behind '
-                            'the plant time', 0.0, 60.0, read_only=True)
+        for attr, name, default, text, lo, hi, ro in PARAMETERS:
+            if name == 'co_contraction':
+                default = float(self.flat['control.co_contraction'])
+            setattr(self, attr, C.declare(self, name, default, text, lo, hi, read_only=ro,
+                                          choices=C.VEHICLE_STAMPS if name == 'vehicle_stamps'
+                                          else None))
+        self.vehicle_source = self.vehicle_source or None
         self.add_post_set_parameters_callback(self._on_parameters)
 
     def _on_parameters(self, params):
