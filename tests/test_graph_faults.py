@@ -13,7 +13,7 @@ from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.launch_graph import Graph
 from ahbm_ros.nodes.postural_controller import PosturalController
 from tests.robust_graphs import (BACKWARDS, BAD, INJECT_AFTER_STEP, NAME, bad_accel,
-                                 make_graph, injector as _injector)
+                                 injector as _injector, make_graph)
 
 
 @pytest.fixture

@@ -4,6 +4,7 @@ from pathlib import Path
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from ahbm_ros.model.scenario import load_scenario
@@ -37,6 +38,8 @@ def test_every_tunable_has_description_and_range(table):
         assert ('postural_controller', f'{c}.anticipation_rad_per_mps2') in names
         assert ('joint_sensor', f'{c}.t_de') in names
     assert ('occupant_plant', 'co_contraction') in names
+    assert ('occupant_plant', 'lumbar.t_nad') in names and ('postural_controller',
+                                                             'elbow_left.t_f') in names
     for exe, rows in table.items():
         for name, value, desc, rng, _ro in rows:
             assert desc, (exe, name)
@@ -67,3 +70,27 @@ def test_params_file_sets_gains_and_bad_value_is_an_error(ros_domain, tmp_path):
     assert proc.returncode == 2
     assert 'head.kp' in proc.stderr and '-3' in proc.stderr
     assert 'Traceback' not in proc.stderr
+
+
+def test_plant_time_constants_and_co_contraction_from_parameters(ros_domain):
+    """Activation time constants and co-contraction set as parameters reach the model."""
+    import rclpy
+    from rclpy.parameter import Parameter
+    from ahbm_ros.nodes.occupant_plant import OccupantPlant
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        plant = OccupantPlant(load_scenario('aeb_driver_standard', [('sim.settle_s', 0.2)]),
+                              context=ctx,
+                              parameter_overrides=[Parameter('cervical.t_nad', value=0.2),
+                                                   Parameter('co_contraction', value=0.05)])
+        rec = plant.setup.occ.recruitment
+        assert list(rec.t_nad[2:4]) == [0.2, 0.2] and rec.t_nad[0] == 0.04  # Table A1 head
+        assert np.all(plant.setup.co_contraction == 0.05)
+        bad = plant.set_parameters([Parameter('co_contraction', value=1.5)])[0]
+        assert not bad.successful and np.all(plant.setup.co_contraction == 0.05)
+        assert plant.set_parameters([Parameter('co_contraction', value=0.1)])[0].successful
+        assert np.all(plant.setup.co_contraction == 0.1)
+        plant.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

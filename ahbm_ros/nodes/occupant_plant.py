@@ -88,8 +88,11 @@ class OccupantPlant(C.ModelNode):
         from ahbm_ros.model import loop
         self._declare_parameters()
         self.setup = loop.build(self.flat)
-        self.setup.co_contraction[:] = self.co_contraction
         self.history, self.angle_ref, self.lm0, self.k0 = loop.settle(self.setup)
+        # Parameters that differ from the scenario apply from t = 0, as in the other nodes
+        # (every node settles the scenario's model).
+        self.setup.co_contraction[:] = self.co_contraction
+        self._declare_activation_parameters()
         self.delayed_now = np.zeros(len(CONTROLLERS))
         n_cols = len(self.setup.columns)
         self.out = np.full((self.n_steps, n_cols), np.nan)
@@ -133,6 +136,18 @@ class OccupantPlant(C.ModelNode):
                                           else None))
         self.vehicle_source = self.vehicle_source or None
         self.add_post_set_parameters_callback(self._on_parameters)
+
+    def _declare_activation_parameters(self):
+        """Declare each controller's activation time constants (Table A1), both groups."""
+        rec = self.setup.occ.recruitment
+        for i, c in enumerate(CONTROLLERS):
+            for field, what in (('t_ne', 'neural excitation'), ('t_naa', 'activation rise'),
+                                ('t_nad', 'activation fall')):
+                arr = getattr(rec, field)
+                value = C.declare(self, f'{c}.{field}', float(arr[2 * i]),
+                                  f'{what} time constant of the {c} muscles (Table A1, Eq. '
+                                  'A13-A14), s; applies from t = 0', 1e-4, 1.0, read_only=True)
+                arr[2 * i:2 * i + 2] = value
 
     def _on_parameters(self, params):
         for p in params:
