@@ -1,0 +1,73 @@
+"""
+launch/ahbm.launch.py, checked without ros2 launch (not on PyPI): stub modules record it.
+
+With a ROS 2 install, `ros2 launch ahbm_ros ahbm.launch.py` runs it for real; here the
+test checks its structure: the arguments, the four nodes and their shared parameters, and
+that the launch ends when the plant exits.
+"""
+import importlib.util
+from pathlib import Path
+import sys
+import types
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class _Rec:
+    """A stand-in for any launch class: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def _stub_modules(monkeypatch):
+    names = {
+        'launch': ['LaunchDescription'],
+        'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'RegisterEventHandler'],
+        'launch.event_handlers': ['OnProcessExit'],
+        'launch.events': ['Shutdown'],
+        'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
+        'launch_ros.actions': ['Node'],
+        'launch_ros.substitutions': ['FindPackageShare'],
+    }
+    for mod, classes in names.items():
+        m = types.ModuleType(mod)
+        for c in classes:
+            setattr(m, c, type(c, (_Rec,), {}))
+        monkeypatch.setitem(sys.modules, mod, m)
+    monkeypatch.setitem(sys.modules, 'launch_ros', types.ModuleType('launch_ros'))
+
+
+def test_launch_file_structure(monkeypatch):
+    """Four nodes sharing scenario/mode, the plant's out_dir, shutdown on plant exit."""
+    _stub_modules(monkeypatch)
+    spec = importlib.util.spec_from_file_location('ahbm_launch', REPO / 'launch' /
+                                                  'ahbm.launch.py')
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    desc = mod.generate_launch_description()
+    entities = desc.args[0]
+    kinds = [type(e).__name__ for e in entities]
+    args = {e.args[0]: e.kwargs['default_value'] for e in entities
+            if kinds[entities.index(e)] == 'DeclareLaunchArgument'}
+    assert set(args) == {'scenario', 'mode', 'controller', 'out_dir', 'params_file'}
+    assert args['scenario'] == 'aeb_driver_standard' and args['mode'] == 'lockstep'
+    nodes = [e for e in entities if type(e).__name__ == 'Node']
+    executables = [n.kwargs['executable'] for n in nodes]
+    assert executables[:2] == ['vehicle_source', 'joint_sensor']
+    assert executables[3] == 'occupant_plant'
+    assert executables[2].args == ('controller',)          # LaunchConfiguration('controller')
+    setup_py = (REPO / 'setup.py').read_text(encoding='utf-8')
+    for exe in ('vehicle_source', 'joint_sensor', 'occupant_plant', 'postural_controller',
+                'passive_controller'):
+        assert f"'{exe}': 'ahbm_ros.nodes.{exe}'" in setup_py   # installed where ros2 run looks
+    for n in nodes:
+        assert n.kwargs['package'] == 'ahbm_ros'
+        params = n.kwargs['parameters']
+        assert params[1]['scenario'].args == ('scenario',)
+        assert params[1]['mode'].args == ('mode',)
+    assert nodes[3].kwargs['parameters'][2]['out_dir'].args == ('out_dir',)
+    handler = [e for e in entities if type(e).__name__ == 'RegisterEventHandler'][0]
+    on_exit = handler.args[0]
+    assert on_exit.kwargs['target_action'] is nodes[3]
+    assert type(on_exit.kwargs['on_exit'][0].kwargs['event']).__name__ == 'Shutdown'
