@@ -4,7 +4,6 @@ The ``ahbm`` command: run, validate and report the occupant model from a shell.
 Each sub-command lives in ``ahbm_ros.commands.<name>`` (see :data:`COMMANDS`);
 ``python -m ahbm_ros.cli`` is the same as ``ahbm``.
 """
-import argparse
 import contextlib
 import importlib
 import os
@@ -45,6 +44,7 @@ nothing is left half-written."""
 
 def build_parser():
     """Return the ``ahbm`` argument parser with every command of COMMANDS registered."""
+    import argparse   # here, not at the top: main() handles signals as early as it can
     parser = argparse.ArgumentParser(prog='ahbm', description=DESCRIPTION, epilog=EPILOG,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--version', action='version', version=f'ahbm_ros {__version__}')
@@ -89,6 +89,7 @@ def _run_command(argv):
         with contextlib.suppress(OSError, ValueError, AttributeError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+
 
 if __name__ == '__main__':
     raise SystemExit(main())

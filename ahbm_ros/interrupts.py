@@ -85,3 +85,26 @@ def unwinding():
         _held.clear()
     if pending:
         raise _exception(pending[0])
+
+
+@contextlib.contextmanager
+def noted():
+    """
+    Within the block, SIGINT and SIGTERM are only noted in the list it yields, not raised.
+
+    For code that stops on a signal by itself: rclpy's handler, installed by rclpy.init
+    inside the block, chains to this one and shuts the executor down cleanly, where an
+    exception thrown into an executor callback would come out as a RuntimeError.  The
+    block checks the list for a signal that came before rclpy was up.  Main thread only.
+    """
+    seen = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    previous = {s: signal.signal(s, lambda signum, _frame: seen.append(signum))
+                for s in STATUS}
+    try:
+        yield seen
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)

@@ -10,13 +10,21 @@ Prints, one section each:
 - SIGINT/SIGTERM sent to ``ahbm run aeb_driver_standard --out DIR`` at several points: exit
   statuses and whether DIR was complete or absent (never partial), stray temporary folders;
 - the recorder node killed with SIGKILL while messages arrive: messages published, found in
-  the bag (an exact prefix?) and recovered by ``ahbm_ros.io.bags.recover_bag``.
+  the bag (an exact prefix?) and recovered by ``ahbm_ros.io.bags.recover_bag``;
+- graph faults, in process (``launch_graph.Graph``, tests/robust_graphs.py): the controller
+  killed mid-run in lockstep (time to ERROR + fallback, fallback steps, the loop resumed
+  after a restart, the run completed), the vehicle source killed (held steps), bad vehicle
+  messages injected in live mode (injected vs rejected, none reached the record);
+- SIGINT/SIGTERM sent to ``ahbm launch ... --mode live`` (one process per node) after ~6 s:
+  time until every node process is gone, the record kept (summary.json, timeseries.csv rows).
 
 Run: .venv/bin/python benchmarks/robustness.py [--only NAME ...] [--seed N]
 Sections are the functions in FIGURES (each takes the parsed args and returns lines);
 append one to add figures, e.g. graph fault injection.
 """
 import argparse
+import functools
+import json
 import os
 from pathlib import Path
 import random
@@ -24,6 +32,8 @@ import signal
 import sys
 import tempfile
 import time
+
+import numpy as np
 
 DOMAIN_ID = 86   # this benchmark's own ROS domain; DDS stays on this machine
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -34,6 +44,7 @@ from ahbm_ros.errors import ConfigError  # noqa: E402
 from ahbm_ros.model import scenario  # noqa: E402
 from ahbm_ros.model.scenario_checks import read_yaml  # noqa: E402
 from tests import robust_cases as cases  # noqa: E402
+from tests import robust_graphs as graphs  # noqa: E402
 from tests import robust_procs as procs  # noqa: E402
 
 N_SET_TEXTS = 2000
@@ -41,6 +52,11 @@ N_YAML_DOCS = 500
 TRIGGERS = (0.1, 0.3, 0.6, '', 'timeseries.csv', 'summary.json', 'plots.png', 'report.md',
             'DIR')
 KILL_ROUNDS = 3
+CONTROLLER_KILL_STEPS = (300, 1200, 2100)   # one lockstep run each, sim.end_s = 3
+FALLBACK_STEPS = 200      # steps run in fallback before the controller is restarted
+VEHICLE_KILL_STEPS = (400, 700)   # driver_braking (anticipatory: uses the acceleration)
+BAD_EACH = 20             # live: messages injected per kind of bad message
+LAUNCH_RUN_S = 6.0        # `ahbm launch --mode live` runs this long before the signal
 
 
 def bad_inputs(args):
@@ -168,7 +184,236 @@ def recorder(args):
             *lines]
 
 
-FIGURES = [bad_inputs, random_inputs, signals, recorder]
+def _logs_aside(section):
+    """Wrap a section: the in-process nodes' logs (fd 2) go to a file, shown on an error."""
+    @functools.wraps(section)
+    def quiet(args):
+        sys.stderr.flush()
+        saved = os.dup(2)
+        with tempfile.TemporaryFile() as log:
+            os.dup2(log.fileno(), 2)
+            try:
+                return section(args)
+            except BaseException:
+                os.dup2(saved, 2)
+                log.seek(0)
+                sys.stderr.write(log.read().decode(errors='replace'))
+                raise
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+    return quiet
+
+
+def _spin(g, until, timeout_s, what):
+    """Spin graph ``g`` until ``until()``; raise RuntimeError naming ``what`` on a timeout."""
+    if not g.spin(until=until, timeout_s=timeout_s):
+        raise RuntimeError(f'graph: timed out waiting for {what}')
+
+
+def _controller_round(k_kill):
+    """Kill the controller at step k_kill, restart it after FALLBACK_STEPS; return figures."""
+    from ahbm_ros.nodes.postural_controller import PosturalController
+    g = graphs.make_graph([('sim.end_s', 3.0)])
+    try:
+        plant, ctl = g.plant, g.nodes[2]
+        _spin(g, lambda: plant.k >= k_kill, 60, f'step {k_kill}')
+        g.remove(ctl)
+        start = time.monotonic()
+        _spin(g, lambda: plant.fallback, 5, 'the fallback')
+        to_fallback = time.monotonic() - start
+        level, text = plant.status()[:2]
+        _spin(g, lambda: plant.stats['fallback_steps'] >= FALLBACK_STEPS, 5, 'fallback steps')
+        g.add(PosturalController(plant.flat, **g.node_args()))
+        k_restart, start = plant.k, time.monotonic()
+        _spin(g, lambda: not plant.fallback, 10, 'the loop to resume')
+        to_resume = time.monotonic() - start
+        completed = g.spin(timeout_s=120)
+        res, stats = plant.result(), plant.graph_stats()
+        u = res.columns['u_head']
+        return dict(k=k_kill, to_fallback=to_fallback, error=level == 2 and 'fallback' in text,
+                    fallback=stats['fallback_steps'], to_resume=to_resume,
+                    resumed=not plant.fallback and bool(np.any(u[k_restart + 50:] != 0)),
+                    completed=completed and not res.error and stats['steps'] == plant.n_steps,
+                    steps=stats['steps'], finite=bool(np.all(np.isfinite(
+                        res.columns['head_cg_dx_m']))))
+    finally:
+        g.close()
+
+
+def _yes(flag):
+    """Return 'yes' or 'NO'."""
+    return 'yes' if flag else 'NO'
+
+
+@_logs_aside
+def controller_killed(args):
+    """Lockstep: the controller dies mid-run, the plant falls back, a new one takes over."""
+    rows = [_controller_round(k) for k in CONTROLLER_KILL_STEPS]
+    ms = [1000 * r['to_fallback'] for r in rows]
+    lines = [f'controller killed mid-run (lockstep, {graphs.NAME}, control_timeout_s '
+             f'{graphs.TIMEOUT_S}): {len(rows)} kills; ERROR + fallback after '
+             f'{min(ms):.0f}-{max(ms):.0f} ms; fallback steps '
+             f'{min(r["fallback"] for r in rows)}-{max(r["fallback"] for r in rows)}; loop '
+             f'resumed after a restart: {sum(r["resumed"] for r in rows)}/{len(rows)}; runs '
+             f'completed without error: {sum(r["completed"] for r in rows)}/{len(rows)}']
+    for r in rows:
+        lines.append(f'    killed at step {r["k"]:4d}: ERROR/fallback after '
+                     f'{1000 * r["to_fallback"]:.0f} ms ({_yes(r["error"])}), '
+                     f'{r["fallback"]} fallback steps (u = 0), new controller: loop resumed '
+                     f'after {1000 * r["to_resume"]:.0f} ms ({_yes(r["resumed"])}), '
+                     f'completed {r["steps"]} steps without error: {_yes(r["completed"])}, '
+                     f'finite: {_yes(r["finite"])}')
+    return lines
+
+
+def _vehicle_round(k_kill):
+    """Kill vehicle_source at step k_kill (driver_braking, lockstep); return figures."""
+    g = graphs.make_graph([('sim.end_s', 1.0)], name='driver_braking')
+    try:
+        plant, ctl = g.plant, g.nodes[2]
+        _spin(g, lambda: plant.k >= k_kill, 60, f'step {k_kill}')
+        source = g.nodes[0]
+        last = source.next_k
+        g.remove(source)
+        start = time.monotonic()
+        _spin(g, lambda: plant.stats['vehicle_held_steps'] > 0, 5, 'the held input')
+        to_hold = time.monotonic() - start
+        warn = plant.status()[0] == 1
+        completed = g.spin(timeout_s=60)
+        res, stats = plant.result(), plant.graph_stats()
+        accel = res.columns['vehicle_accel_x_mps2']
+        return dict(k=k_kill, last=last, to_hold=to_hold, warn=warn,
+                    held=stats['vehicle_held_steps'], after=plant.n_steps - last - 1,
+                    kept=bool(np.all(accel[last:] == accel[last - 1])),
+                    value=float(accel[last - 1]), ctl_held=ctl.missing_vehicle,
+                    completed=completed and not res.error and stats['steps'] == plant.n_steps,
+                    steps=stats['steps'])
+    finally:
+        g.close()
+
+
+@_logs_aside
+def vehicle_killed(args):
+    """Lockstep: the vehicle source dies; the plant and controller hold its last sample."""
+    rows = [_vehicle_round(k) for k in VEHICLE_KILL_STEPS]
+    lines = [f'vehicle_source killed mid-run (lockstep, driver_braking, input_timeout_s '
+             f'{graphs.TIMEOUT_S}): {len(rows)} kills; held steps '
+             f'{", ".join(str(r["held"]) for r in rows)}; runs completed without error: '
+             f'{sum(r["completed"] for r in rows)}/{len(rows)}']
+    for r in rows:
+        lines.append(f'    killed at step {r["k"]}: input held after {1000 * r["to_hold"]:.0f} '
+                     f'ms (WARN: {_yes(r["warn"])}), {r["held"]} held steps (of {r["after"]} '
+                     f'after its last sample), held at {r["value"]:.3f} m/s^2 (not zeroed: '
+                     f'{_yes(r["kept"])}), controller held it {r["ctl_held"]} times, completed '
+                     f'{r["steps"]} steps without error: {_yes(r["completed"])}')
+    return lines
+
+
+@_logs_aside
+def bad_messages(args):
+    """Live: inject BAD_EACH of each kind of bad vehicle message; count the rejections."""
+    from geometry_msgs.msg import AccelStamped
+    from ahbm_ros.model import loop
+    from ahbm_ros.nodes import common as C
+    kinds = graphs.BAD + [graphs.BACKWARDS]
+    g = graphs.make_graph([('sim.end_s', 2.0)], mode='live')
+    try:
+        plant = g.plant
+        pub = g.add(graphs.injector(g)).create_publisher(AccelStamped, C.ACCEL, C.VEHICLE_QOS)
+        _spin(g, lambda: plant.k >= graphs.INJECT_AFTER_STEP, 60, 'the injection time')
+        before, sent = plant.gate.total(), 0
+        for _ in range(BAD_EACH):
+            for _what, frame, dt, value in kinds:
+                pub.publish(graphs.bad_accel(plant, frame, dt, value))
+            sent += len(kinds)
+            g.spin(until=lambda: plant.gate.total() - before >= sent, timeout_s=2)
+        rejected = plant.gate.total() - before
+        by_kind = {k: n for k, n in plant.gate.rejected.items() if C.ACCEL in k}
+        completed = g.spin(timeout_s=60)
+        res = plant.result()
+        flat = plant.flat
+    finally:
+        g.close()
+    accel = res.columns['vehicle_accel_x_mps2']
+    clean = loop.run(flat).columns['vehicle_accel_x_mps2']   # the pulse, no graph
+    n = min(len(accel), len(clean))
+    lo = -plant.max_accel
+    ok = bool(np.all(np.isfinite(accel)) and accel.min() >= lo and accel.max() <= -lo)
+    differ = int(np.sum(accel[:n] != clean[:n]))
+    want = {}
+    for what, *_rest in kinds:
+        want[graphs.GATE_KIND[what]] = want.get(graphs.GATE_KIND[what], 0) + BAD_EACH
+    got = {kind: sum(v for k, v in by_kind.items() if f'({kind})' in k) for kind in want}
+    return [f'bad vehicle messages injected (live, {len(kinds)} kinds x {BAD_EACH}): {sent}; '
+            f'rejected (plant.gate.total()): {rejected}; reached the record: '
+            f'{"none" if ok and not differ else "SOME"} (vehicle_accel_x_mps2 all finite and '
+            f'within +-{-lo:g} m/s^2: {_yes(ok)}; steps differing from the clean pulse: '
+            f'{differ} of {n}); run completed without error: '
+            f'{_yes(completed and not res.error)}',
+            '  rejected by kind: ' + ', '.join(f'{k} {got[k]}/{want[k]}' for k in want)]
+
+
+def _launch_round(folder, sig):
+    """Run `ahbm launch --mode live` LAUNCH_RUN_S, send ``sig``; return figures."""
+    import subprocess
+    from ahbm_ros.io.timeseries import read_csv
+    out = folder / f'live_{signal.Signals(sig).name}'
+    with open(folder / f'{out.name}.log', 'w+b') as log:
+        proc = subprocess.Popen(
+            [sys.executable, '-m', 'ahbm_ros.cli', 'launch', graphs.NAME, '--mode', 'live',
+             '--set', 'sim.end_s=30', '--out', str(out)], cwd=folder,
+            env=procs.ros_env(DOMAIN_ID), stdout=subprocess.DEVNULL, stderr=log)
+        try:
+            deadline = time.monotonic() + 90
+            while len(graphs.node_processes(proc.pid)) < 4 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            started = len(graphs.node_processes(proc.pid))
+            time.sleep(LAUNCH_RUN_S)
+            start = time.monotonic()
+            proc.send_signal(sig)
+            while (graphs.node_processes(proc.pid) or proc.poll() is None) and \
+                    time.monotonic() - start < 20:
+                time.sleep(0.005)
+            gone_s = time.monotonic() - start
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+        log.seek(0)
+        last = (log.read().decode(errors='replace').strip().splitlines() or [''])[-1]
+        last = last.replace(str(out), 'DIR')
+    doc, rows = None, None
+    if (out / 'summary.json').is_file():
+        doc = json.loads((out / 'summary.json').read_text(encoding='utf-8'))
+    if (out / 'timeseries.csv').is_file():
+        rows = len(read_csv(out / 'timeseries.csv')['t_s'])
+    return dict(sig=signal.Signals(sig).name, started=started, gone_s=gone_s,
+                status=proc.returncode, left=len(graphs.node_processes(proc.pid)),
+                steps=doc['graph']['steps'] if doc else None, rows=rows,
+                error=(doc or {}).get('error'), last=last.strip())
+
+
+def launch_signals(args):
+    """SIGINT and SIGTERM to `ahbm launch --mode live` (a process per node) after ~6 s."""
+    with tempfile.TemporaryDirectory() as d:
+        rows = [_launch_round(Path(d), sig) for sig in (signal.SIGINT, signal.SIGTERM)]
+    lines = [f'signals sent to `ahbm launch {graphs.NAME} --mode live --set sim.end_s=30` '
+             f'after {LAUNCH_RUN_S:g} s: {len(rows)}; every process gone after '
+             + ', '.join(f'{r["gone_s"]:.2f} s ({r["sig"]})' for r in rows)
+             + '; record kept (summary.json + timeseries.csv): '
+             + ', '.join(f'{_yes(r["steps"] is not None and r["rows"] == r["steps"])} '
+                         f'({r["sig"]})' for r in rows)]
+    for r in rows:
+        lines.append(f'    {r["sig"]:7s}: {r["started"]} node processes, all gone after '
+                     f'{r["gone_s"]:.2f} s (left: {r["left"]}), exit status {r["status"]}, '
+                     f'summary.json steps {r["steps"]}, timeseries.csv rows {r["rows"]}, '
+                     f'error {r["error"]!r}; stderr: {r["last"][:80]!r}')
+    return lines
+
+
+FIGURES = [bad_inputs, random_inputs, signals, recorder, controller_killed, vehicle_killed,
+           bad_messages, launch_signals]
 
 
 def main():

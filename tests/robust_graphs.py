@@ -63,17 +63,24 @@ def bad_accel(plant, frame, dt, value):
     return msg
 
 
-def node_processes():
-    """Return the command lines of running node processes that ``ahbm launch`` started."""
+def node_processes(parent=None):
+    """
+    Return the command lines of running node processes that ``ahbm launch`` started.
+
+    With ``parent`` (a pid), only that process's children: other launches are left out.
+    """
     found = []
     for pid in os.listdir('/proc'):
         if not pid.isdigit():
             continue
         try:
             cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+            stat = Path(f'/proc/{pid}/stat').read_text(errors='replace')
         except OSError:
             continue
         text = b' '.join(cmd).decode(errors='replace')
-        if 'ahbm_ros.nodes.' in text and 'ahbm-launch-' in text:
+        ppid = int(stat.rsplit(')', 1)[1].split()[1])
+        if 'ahbm_ros.nodes.' in text and 'ahbm-launch-' in text and \
+                parent in (None, ppid):
             found.append(text)
     return found

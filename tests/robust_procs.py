@@ -3,7 +3,8 @@ Processes driven from outside, shared by tests and benchmarks/robustness.py.
 
 - :func:`signal_run` starts ``python -m ahbm_ros.cli run SCENARIO --out DIR`` from the
   repository copy, sends it a signal when a trigger fires (a delay, or a file of the run
-  folder appearing in its temporary folder) and returns what it left: :class:`RunOutcome`.
+  folder appearing in its temporary folder) and returns what it left: :class:`RunOutcome`;
+  :func:`signal_command` does the same for any ``ahbm`` command that writes a run folder.
 - :class:`AccelSource`, :func:`start_recorder` and :func:`read_prefix` drive the recorder
   node: publish numbered ``/vehicle/accel`` messages, record them, read back what a killed
   recorder left on disk.
@@ -19,7 +20,7 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 RUN_FILES = ('timeseries.csv', 'summary.json', 'plots.png', 'report.md', 'report.html')
-# Exit status of `ahbm run` on a signal it handles (the run's EPILOG documents them).
+# Exit status of `ahbm` on a signal it handles (ahbm_ros.cli's EPILOG documents them).
 HANDLED_STATUS = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 RunOutcome = collections.namedtuple('RunOutcome', 'status state strays stderr phase')
@@ -87,10 +88,20 @@ def trigger_ready(trigger, out, elapsed_s):
 
 def signal_run(out, sig, trigger, domain_id, scenario='aeb_driver_standard', timeout_s=120):
     """Run ``ahbm run scenario --out out``, send ``sig`` when ``trigger`` fires; RunOutcome."""
+    return signal_command(['run', scenario, '--out', str(out)], out, sig, trigger, domain_id,
+                          cwd=out.parent, timeout_s=timeout_s)
+
+
+def signal_command(args, out, sig, trigger, domain_id, cwd, timeout_s=120):
+    """
+    Run ``ahbm args`` (in ``cwd``), send ``sig`` when ``trigger`` fires; return RunOutcome.
+
+    ``out`` is the run folder the command writes (``trigger`` and the outcome refer to it),
+    e.g. DIR/<scenario> for ``ahbm validate --out DIR``.
+    """
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'ahbm_ros.cli', 'run', scenario, '--out', str(out)],
-        cwd=out.parent, env=ros_env(domain_id), stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE)
+        [sys.executable, '-m', 'ahbm_ros.cli', *args], cwd=cwd, env=ros_env(domain_id),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     start = time.monotonic()
     phase = 'exited before the signal'
     while proc.poll() is None and time.monotonic() - start < timeout_s:

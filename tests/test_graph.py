@@ -18,6 +18,7 @@ from ahbm_ros.model import loop
 from ahbm_ros.model.scenario import load_scenario
 from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.launch_graph import Graph, run_in_process
+from tests.robust_graphs import node_processes
 
 NAME = 'aeb_driver_standard'
 SHORT = [('sim.end_s', 0.6), ('sim.settle_s', 0.4), ('pulse.onset_s', 0.1)]
@@ -130,23 +131,7 @@ def test_ahbm_launch_processes_writes_run_folder_equal_to_batch(ros_domain, tmp_
     diff = np.max(np.abs(np.asarray(cols['head_cg_dx_m']) - batch.columns['head_cg_dx_m']))
     assert diff < 1e-9
     assert (out / 'plots.png').is_file() and (out / 'report.html').is_file()
-    assert not _node_processes(), 'node processes left behind'
-
-
-def _node_processes():
-    """Return the command lines of running ahbm_ros node processes (this test's children)."""
-    found = []
-    for pid in os.listdir('/proc'):
-        if not pid.isdigit():
-            continue
-        try:
-            cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        text = b' '.join(cmd).decode(errors='replace')
-        if 'ahbm_ros.nodes.' in text and 'ahbm-launch-' in text:
-            found.append(text)
-    return found
+    assert not node_processes(), 'node processes left behind'
 
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT])
@@ -155,9 +140,9 @@ def test_launch_stops_within_2s_and_keeps_the_record(ros_domain, tmp_path, sig):
     out = tmp_path / 'live'
     proc = _launch([NAME, '--mode', 'live', '--set', 'sim.end_s=30', '--out', str(out)])
     deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and len(_node_processes()) < 4:
+    while time.monotonic() < deadline and len(node_processes()) < 4:
         time.sleep(0.1)
-    assert len(_node_processes()) == 4
+    assert len(node_processes()) == 4
     time.sleep(6.0)                              # let the loop run for a while
     t0 = time.monotonic()
     proc.send_signal(sig)
@@ -165,7 +150,7 @@ def test_launch_stops_within_2s_and_keeps_the_record(ros_domain, tmp_path, sig):
     stopped_s = time.monotonic() - t0
     assert proc.returncode == 130
     assert stopped_s < 2.5                       # 2 s for the nodes, plus this process's exit
-    assert not _node_processes()
+    assert not node_processes()
     doc = json.loads((out / 'summary.json').read_text())
     assert 'interrupted at step' in doc['error']
     steps = doc['graph']['steps']

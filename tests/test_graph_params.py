@@ -38,8 +38,8 @@ def test_every_tunable_has_description_and_range(table):
         assert ('postural_controller', f'{c}.anticipation_rad_per_mps2') in names
         assert ('joint_sensor', f'{c}.t_de') in names
     assert ('occupant_plant', 'co_contraction') in names
-    assert ('occupant_plant', 'lumbar.t_nad') in names and ('postural_controller',
-                                                             'elbow_left.t_f') in names
+    assert ('occupant_plant', 'lumbar.t_nad') in names
+    assert ('postural_controller', 'elbow_left.t_f') in names
     for exe, rows in table.items():
         for name, value, desc, rng, _ro in rows:
             assert desc, (exe, name)

@@ -4,8 +4,8 @@ import json
 from pathlib import Path
 import sys
 
+from ahbm_ros import interrupts
 from ahbm_ros.commands import Progress, add_input_options, load_inputs
-from ahbm_ros.interrupts import Terminated
 
 DESCRIPTION = """\
 Run one scenario through the live node graph: vehicle_source -> joint_sensor
@@ -63,6 +63,29 @@ def register(subparsers):
     p.set_defaults(func=main)
 
 
+def _run_in_process(launch_graph, flat, args, out, vehicle, progress, plant):
+    """
+    Run the graph in this process; return (result, interrupted).
+
+    rclpy's own signal handling stops the executor on Ctrl-C or SIGTERM (no exception is
+    thrown into a node callback); a signal that came before rclpy was up stops the graph
+    at its next progress report.
+    """
+    with interrupts.noted() as signals:
+        def report(done, total):
+            if signals:
+                raise KeyboardInterrupt    # run_in_process stops the graph, keeps the record
+            progress(done, total)
+        try:
+            result, _stats, interrupted = launch_graph.run_in_process(
+                flat, args.mode, out, vehicle, args.controller, report, plant_params=plant)
+        except Exception:
+            if signals:   # rclpy shut down while the nodes were being made
+                raise KeyboardInterrupt from None
+            raise
+    return result, interrupted or bool(signals)
+
+
 def main(args):
     """Run the graph, print the summary; return the exit status."""
     import subprocess
@@ -82,15 +105,14 @@ def main(args):
     with Progress(total, label=flat['name'], enabled=not args.quiet) as progress:
         try:
             if args.single_process:
-                result, _stats, interrupted = launch_graph.run_in_process(
-                    flat, args.mode, out, vehicle, args.controller, progress,
-                    plant_params=plant)
+                result, interrupted = _run_in_process(launch_graph, flat, args, out, vehicle,
+                                                      progress, plant)
                 status = 1 if result.error and not interrupted else 0
             else:
                 status = launch_graph.run_processes(
                     flat, args.mode, out, vehicle, args.controller, progress, plant,
                     log=subprocess.DEVNULL if args.quiet else None)
-        except (KeyboardInterrupt, Terminated):   # SIGTERM stops the graph like Ctrl-C
+        except (KeyboardInterrupt, interrupts.Terminated):   # SIGTERM: as Ctrl-C
             interrupted, status = True, 130
     summary_file = out / 'summary.json'
     if interrupted:

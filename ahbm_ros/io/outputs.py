@@ -5,8 +5,9 @@ A run folder holds ``timeseries.csv``, ``summary.json``, ``plots.png``, ``report
 ``report.html``. :func:`write_run` builds the folder as a temporary sibling
 ``<out_dir>.tmp-<pid>`` and only then swaps it in place of ``out_dir`` (the previous folder
 is renamed away first and removed afterwards), so a crash, an exception, Ctrl-C or SIGTERM
-(``ahbm run`` turns it into an exception) leaves either the old complete folder or the new
-complete folder, never a half-written one; SIGINT/SIGTERM are held during the swap itself.
+(every ``ahbm`` command turns it into an exception) leaves either the old complete folder
+or the new complete folder, never a half-written one; SIGINT/SIGTERM are held during the
+swap itself.
 Only a hard kill (SIGKILL) can leave the ``<out_dir>.tmp-<pid>`` folder behind.
 """
 import contextlib

@@ -16,13 +16,14 @@ intact.
 import contextlib
 import json
 import os
-import tempfile
+import secrets
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 META_PREFIX = '# meta: '
+_CREATE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, 'O_CLOEXEC', 0)
 
 
 def _umask_mode():
@@ -45,8 +46,16 @@ def atomic_open(path, mode='w', encoding='utf-8', newline=None):
         raise ValueError(f"atomic_open mode must be 'w' or 'wb', not {mode!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
+    # The name is chosen before the file exists (not tempfile.mkstemp) so that Ctrl-C or
+    # SIGTERM (an exception) arriving at any point after the file is created removes it.
+    tmp = str(path.parent / f'.{path.name}.{secrets.token_hex(6)}.tmp')
+    ours = True
     try:
+        try:
+            fd = os.open(tmp, _CREATE_FLAGS, 0o600)
+        except FileExistsError:   # a name clash (1 in 2**48): not ours to remove
+            ours = False
+            raise
         os.chmod(tmp, _umask_mode())
         if mode == 'wb':
             f = os.fdopen(fd, 'wb')
@@ -58,8 +67,9 @@ def atomic_open(path, mode='w', encoding='utf-8', newline=None):
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if ours:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         raise
 
 
