@@ -152,3 +152,26 @@ def test_live_real_vehicle_topics_timed_on_arrival(graph_of):
     accel = res.columns['vehicle_accel_x_mps2']
     assert np.all(accel[850:900] == -6.5)            # held from its arrival on
     assert res.columns['head_cg_dx_m'][899] > 0.01   # and the occupant moves forward
+
+
+@pytest.mark.parametrize('victim,mode', [('joint_sensor', 'lockstep'),
+                                         ('postural_controller', 'live')])
+def test_node_killed_fallback_and_resume(graph_of, victim, mode):
+    """joint_sensor (lockstep) or the controller (live) dies: fallback, then resume."""
+    from ahbm_ros.nodes.joint_sensor import JointSensor
+    g = graph_of([('sim.end_s', 3.0)], mode=mode)
+    plant = g.plant
+    index = {'joint_sensor': 1, 'postural_controller': 2}[victim]
+    cls = {'joint_sensor': JointSensor, 'postural_controller': PosturalController}[victim]
+    assert g.spin(until=lambda: plant.k >= 400, timeout_s=60)
+    g.remove(g.nodes[index])
+    assert g.spin(until=lambda: plant.fallback, timeout_s=5)
+    assert _level(plant) == 2
+    assert g.spin(until=lambda: plant.stats['fallback_steps'] >= 100, timeout_s=5)
+    g.add(cls(plant.flat, **g.node_args()))
+    assert g.spin(until=lambda: not plant.fallback, timeout_s=10)
+    resumed_at = plant.k
+    assert g.spin(timeout_s=120)
+    res = plant.result()
+    assert not res.error and plant.k == plant.n_steps and not plant.fallback
+    assert np.max(np.abs(res.columns['u_head'][resumed_at + 50:])) > 0   # feedback is back

@@ -43,8 +43,6 @@ figures of the fit) and ``tuned_params.yaml``, a scenario fragment such as
 """
 import dataclasses
 import difflib
-import hashlib
-import io
 import math
 from pathlib import Path
 
@@ -52,21 +50,20 @@ import numpy as np
 import yaml
 
 from ahbm_ros.errors import AhbmError, ConfigError
-from ahbm_ros.io.timeseries import atomic_open, atomic_write_bytes, atomic_write_json
+from ahbm_ros.io.timeseries import atomic_open, atomic_write_json
 from ahbm_ros.model.scenario import flatten
 from ahbm_ros.model.scenario_checks import read_yaml
+from ahbm_ros.io.tune_outputs import (_best, _score, plot_tune,  # noqa: F401
+                                      write_tune_csv)
 from ahbm_ros.studies import sweep
+from ahbm_ros.studies.target import (DEFAULT_COLUMN, DEFAULT_SD_FLOOR_FRACTION,  # noqa: F401
+                                     CorridorScore, Target, load_target, write_target)
 
 DEFAULT_SAMPLES = 144
 DEFAULT_FACTOR_RANGE = (0.25, 4.0)
-DEFAULT_COLUMN = 'head_cg_dx_m'
 DEFAULT_SMOOTHING = 1e-3
-DEFAULT_SD_FLOOR_FRACTION = 0.05
 DEFAULT_ROUNDS = 3
 GAIN_FIELDS = ('kp', 'ki', 'kd')
-TIME_NAMES = ('t_s', 'time', 'time_s', 't')
-MEAN_NAMES = ('mean', 'value')
-SD_NAMES = ('sd', 'std', 'stdev')
 PARAMS_NAME = 'tuned_params.yaml'
 N_STARTS = 8
 SIGNIFICANT = 6          # sampled and tuned gains are rounded to this many digits
@@ -234,125 +231,6 @@ def units_of(dims, case):
 
 # --- the target and the score ----------------------------------------------------------------
 
-@dataclasses.dataclass
-class Target:
-    """A target time history (sd None) or corridor: event times, mean and sd."""
-
-    t_s: np.ndarray
-    mean: np.ndarray
-    sd: object = None
-    source: str = 'target'
-
-
-def _first(names, choices):
-    """Return the first of ``choices`` that is in ``names``, or None."""
-    return next((c for c in choices if c in names), None)
-
-
-def load_target(path, column=DEFAULT_COLUMN):
-    """
-    Read a target CSV (time, mean, optional sd; or a run's timeseries.csv) as a Target.
-
-    See the module docstring for the accepted column names.
-    """
-    from ahbm_ros.io.timeseries import read_csv
-    path = Path(path)
-    try:
-        cols = read_csv(path)
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read target ({exc.strerror or exc})') from exc
-    except ValueError as exc:
-        raise ConfigError(f'{path}: not a numeric CSV with a header row ({exc})') from exc
-    names = list(cols)
-    t_name = _first(names, TIME_NAMES)
-    if t_name is None:
-        raise ConfigError(f'{path}: no time column (one of {", ".join(TIME_NAMES)}); '
-                          f'columns: {", ".join(names)}')
-    m_name = _first(names, MEAN_NAMES + (column,))
-    if m_name is None and len(names) == 2:
-        m_name = names[1 - names.index(t_name)]
-    if m_name is None:
-        raise ConfigError(f'{path}: no mean column ({", ".join(MEAN_NAMES)} or {column}); '
-                          f'columns: {", ".join(names)}')
-    sd_name = _first(names, SD_NAMES)
-    t, mean = cols[t_name], cols[m_name]
-    sd = cols[sd_name] if sd_name else None
-    if t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
-        raise ConfigError(f'{path}: {t_name}: need at least 2 strictly increasing times')
-    if not np.all(np.isfinite(mean)):
-        raise ConfigError(f'{path}: {m_name}: non-finite value')
-    if sd is not None and (not np.all(np.isfinite(sd)) or np.any(sd < 0)):
-        raise ConfigError(f'{path}: {sd_name}: must be finite and >= 0')
-    return Target(t, mean, sd, str(path))
-
-
-def write_target(path, t_s, mean, sd=None):
-    """Write a target CSV (``t_s,mean[,sd]``) atomically; return the Path."""
-    from ahbm_ros.io.timeseries import write_csv
-    cols = {'t_s': np.asarray(t_s, float), 'mean': np.asarray(mean, float)}
-    if sd is not None:
-        cols['sd'] = np.broadcast_to(np.asarray(sd, float), cols['t_s'].shape).copy()
-    return write_csv(path, cols)
-
-
-class CorridorScore:
-    """
-    Score a run against a target: mean of ``((model - mean) / sd_eff)**2`` over its times.
-
-    ``sd_eff = sqrt(sd**2 + floor**2)``; ``floor`` defaults to 5 % of ``max |mean|``.
-    Called with a run's columns it returns ``{'score': float}`` (NaN if the run stopped
-    before the target's last time or produced non-finite values).  Picklable, so Dask
-    workers score their own runs and only the number travels back.
-    """
-
-    def __init__(self, column, t_s, mean, sd=None, sd_floor=None):
-        """Store the target and precompute the effective sd."""
-        self.column = column
-        self.t_s = np.ascontiguousarray(t_s, float)
-        self.mean = np.ascontiguousarray(mean, float)
-        sd = np.zeros_like(self.mean) if sd is None else np.asarray(sd, float)
-        floor = DEFAULT_SD_FLOOR_FRACTION * float(np.max(np.abs(self.mean))) \
-            if sd_floor is None else float(sd_floor)
-        if not math.isfinite(floor) or floor < 0:
-            raise ConfigError(f'--sd-floor: must be finite and >= 0, got {floor!r}')
-        self.sd = sd
-        self.sd_floor = floor
-        self.sd_eff = np.sqrt(sd ** 2 + floor ** 2)
-        if np.any(self.sd_eff <= 0):
-            raise ConfigError('target: sd is 0 somewhere and the target mean is all zero; '
-                              'give --sd-floor')
-
-    def curve(self, columns):
-        """Return the model column at the target's times (NaN where the run has no data)."""
-        if self.column not in columns:
-            near = difflib.get_close_matches(self.column, list(columns), n=3)
-            raise ConfigError(f'--column {self.column}: not a timeseries column'
-                              + (f' (did you mean {", ".join(near)}?)' if near else ''))
-        t = np.asarray(columns['t_s'], float)
-        y = np.asarray(columns[self.column], float)
-        out = np.interp(self.t_s, t, y)
-        out[(self.t_s < t[0] - 1e-9) | (self.t_s > t[-1] + 1e-9)] = np.nan
-        return out
-
-    def score_of(self, model):
-        """Return the score of the model values at the target's times."""
-        value = float(np.mean(((model - self.mean) / self.sd_eff) ** 2))
-        return value if math.isfinite(value) else math.nan
-
-    def __call__(self, columns):
-        """Return ``{'score': ...}`` of a run's timeseries columns."""
-        return {'score': self.score_of(self.curve(columns))}
-
-    def fingerprint(self):
-        """Return a hash of the column, target and effective sd (part of the case ids)."""
-        h = hashlib.sha1(self.column.encode('utf-8'))
-        for arr in (self.t_s, self.mean, self.sd_eff):
-            h.update(np.ascontiguousarray(arr, float).tobytes())
-        return h.hexdigest()[:16]
-
-
-# --- the meta-model --------------------------------------------------------------------------
-
 def latin_hypercube(n_dims, n_samples, seed=0):
     """Return ``n_samples`` Latin hypercube points in the unit cube, shape (n, n_dims)."""
     from scipy.stats import qmc
@@ -515,20 +393,6 @@ def tune(scenario, target, out_dir, gains=None, bounds=(), factor_range=DEFAULT_
     return report
 
 
-def _score(row):
-    """Return the row's score as a float, NaN if it has none."""
-    value = row.get('score')
-    return float(value) if isinstance(value, (int, float)) and row.get('status') == 'ok' \
-        else math.nan
-
-
-def _best(rows):
-    """Return the index of the ok row with the lowest finite score, or None."""
-    scores = [_score(r) for r in rows]
-    ok = [i for i, s in enumerate(scores) if math.isfinite(s)]
-    return min(ok, key=lambda i: scores[i]) if ok else None
-
-
 def _header(report):
     """Return the comment lines of tuned_params.yaml."""
     def fmt(v):
@@ -577,81 +441,3 @@ def params_to_sets(path):
         raise ConfigError(f'{path}: a params file must be a non-empty mapping, e.g. '
                           'controllers: {head: {kp: 1.2}}')
     return list(flatten(doc, source=str(path)).items())
-
-
-def write_tune_csv(path, dims, cases, kinds, predicted, rows):
-    """Write every run case of a tuning study (gains, score, status) as a CSV."""
-    import csv
-    cols = ['sample', 'kind', 'case_id'] + [d.key for d in dims] + \
-        ['score', 'predicted_score', 'status', 'error', 'wall_s']
-    with atomic_open(path, 'w', newline='') as f:
-        writer = csv.writer(f, lineterminator='\n')
-        writer.writerow(cols)
-        for i, (case, kind, pred, row) in enumerate(zip(cases, kinds, predicted, rows)):
-            values = {'sample': i, 'kind': kind, 'predicted_score': pred, **row}
-            values.update({d.key: case.get(d.key, d.nominal) for d in dims})
-            writer.writerow([sweep.format_cell(values.get(c)) for c in cols])
-    return Path(path)
-
-
-def _local_curve(scenario, base, case, score):
-    """Run one case in this process; return (model at target times, score) or (None, nan)."""
-    from ahbm_ros.model import loop
-    from ahbm_ros.model.scenario import load_scenario
-    try:
-        flat = load_scenario(scenario, list(base) + list(case.items()))
-        result = loop.run(flat)
-        curve = score.curve(result.columns)
-        t = np.asarray(result.columns['t_s'])
-        y = np.asarray(result.columns[score.column])
-        return (t, y), score.score_of(curve)
-    except AhbmError:
-        return None, math.nan
-
-
-def plot_tune(path, scenario, base, score, dims, cases, kinds, rows, i_best):
-    """Plot every case's score and the tuned and default runs against the target."""
-    import matplotlib
-    matplotlib.use('Agg')
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(11, 4.5), dpi=100)
-    ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
-    s = np.array([_score(r) for r in rows])
-    idx = np.arange(len(rows))
-    kinds = np.array(kinds)
-    for kind, style, label in (('lhs', 'o', 'samples'), ('optimum', '*', 'meta-model optimum'),
-                               ('default', 's', 'default gains')):
-        m = (kinds == kind) & np.isfinite(s)
-        if m.any():
-            ax1.plot(idx[m], s[m], style, ms=9 if kind != 'lhs' else 4, label=label)
-    finite = np.where(np.isfinite(s), s, np.inf)
-    ax1.plot(idx, np.minimum.accumulate(finite), '-', color='grey', lw=1, label='best so far')
-    bad = ~np.isfinite(s)
-    if bad.any() and np.isfinite(s).any():
-        ax1.plot(idx[bad], np.full(bad.sum(), np.nanmax(s)), 'x', color='red', label='failed')
-    if np.isfinite(s).any() and np.nanmin(s) > 0:
-        ax1.set_yscale('log')
-    ax1.set_xlabel('case (0 = default, then samples, then optimum)')
-    ax1.set_ylabel('score (mean squared normalised error)')
-    ax1.legend(fontsize=7)
-    ax1.grid(True, alpha=0.3)
-    t, mean, sd = score.t_s, score.mean, score.sd_eff
-    ax2.fill_between(t, mean - sd, mean + sd, color='lightgrey', label='target ± sd (eff.)')
-    ax2.plot(t, mean, 'k-', lw=1.5, label='target mean')
-    for i, color, label in ((0, 'tab:blue', 'default gains'), (i_best, 'tab:red', 'tuned')):
-        data, value = _local_curve(scenario, base, cases[i], score)
-        if data is not None:
-            ax2.plot(data[0], data[1], color=color, ls='--' if i == 0 else '-',
-                     label=f'{label} (score {value:.3g})')
-    ax2.set_xlim(t[0], t[-1])
-    ax2.set_xlabel('event time t_s (s)')
-    ax2.set_ylabel(score.column)
-    ax2.legend(fontsize=7)
-    ax2.grid(True, alpha=0.3)
-    gains = ', '.join(f'{d.key.split(".", 1)[1]}={cases[i_best].get(d.key, d.nominal):.3g}'
-                      for d in dims[:6]) + (' …' if len(dims) > 6 else '')
-    fig.suptitle(f'ahbm tune {Path(str(scenario)).stem}: {gains}', fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format='png')
-    return atomic_write_bytes(path, buf.getvalue())
