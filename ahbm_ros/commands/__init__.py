@@ -110,6 +110,37 @@ def check_workers(args):
         raise ConfigError(f'--workers: must be >= 1, got {args.workers}')
 
 
+def scenario_parser(subparsers, name, help, description, epilog):
+    """Add command ``name`` with its SCENARIO argument; return its parser."""
+    import argparse
+    p = subparsers.add_parser(name, help=help, description=description, epilog=epilog,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('scenario', metavar='SCENARIO',
+                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    return p
+
+
+def add_output_options(parser):
+    """Add the run-folder and bag options of ``run`` and ``launch``: --out, --bag."""
+    parser.add_argument('--out', metavar='DIR',
+                        help='run folder to write (replaced as a whole; default '
+                             'out/<scenario>)')
+    parser.add_argument('--bag', metavar='PATH',
+                        help='also write the run as a rosbag2 bag of the graph topics (MCAP; '
+                             'a .db3 suffix or --bag-storage sqlite3 for sqlite3)')
+    parser.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default=None,
+                        help='storage of --bag (default mcap)')
+
+
+def write_run_bag(args, columns, flat, source):
+    """Write ``columns`` to ``args.bag`` as the graph's topics (``source`` in its metadata)."""
+    from ahbm_ros.io.bags import write_bag
+    storage = args.bag_storage or ('sqlite3' if args.bag.endswith('.db3') else 'mcap')
+    write_bag(args.bag, columns, flat, storage=storage, custom_data={'ahbm.source': source})
+    if not args.quiet:
+        print(f'bag written to {args.bag} ({storage})', file=sys.stderr)
+
+
 def add_input_options(parser):
     """Add the options every simulating command shares: --set, --params, vehicle data."""
     parser.add_argument('--set', dest='sets', action='append', default=[], metavar='KEY=VALUE',

@@ -1,11 +1,11 @@
 """``ahbm launch``: run a scenario through the ROS 2 node graph and write its run folder."""
-import argparse
 import json
 from pathlib import Path
 import sys
 
 from ahbm_ros import interrupts
-from ahbm_ros.commands import Progress, add_input_options, load_inputs
+from ahbm_ros.commands import (Progress, add_input_options, add_output_options, load_inputs,
+                               scenario_parser, write_run_bag)
 
 DESCRIPTION = """\
 Run one scenario through the live node graph: vehicle_source -> joint_sensor
@@ -38,11 +38,9 @@ key or value, 130 interrupted."""
 def register(subparsers):
     """Add the ``launch`` parser."""
     from ahbm_ros.nodes.launch_graph import CONTROLLERS
-    p = subparsers.add_parser('launch', help='run a scenario through the ROS 2 node graph',
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('scenario', metavar='SCENARIO',
-                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p = scenario_parser(subparsers, 'launch',
+                        'run a scenario through the ROS 2 node graph',
+                        DESCRIPTION, EPILOG)
     add_input_options(p)
     p.add_argument('--mode', choices=('lockstep', 'live'), default='lockstep',
                    help='lockstep: the plant waits for each control (exact, as fast as the '
@@ -51,13 +49,7 @@ def register(subparsers):
                    help='all nodes on one executor in this process (faster)')
     p.add_argument('--controller', choices=CONTROLLERS, default='postural_controller',
                    help='controller node to run (passive_controller: co-contraction only)')
-    p.add_argument('--out', metavar='DIR',
-                   help='run folder to write (replaced as a whole; default out/<scenario>)')
-    p.add_argument('--bag', metavar='PATH',
-                   help='also write the recorded run as a rosbag2 bag of the graph topics, '
-                        'as `ahbm run --bag` does (MCAP; .db3 or --bag-storage for sqlite3)')
-    p.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default=None,
-                   help='storage of --bag (default mcap)')
+    add_output_options(p)
     p.add_argument('-q', '--quiet', action='store_true',
                    help='no progress bar, no node logs and no summary table')
     p.set_defaults(func=main)
@@ -132,20 +124,11 @@ def main(args):
               f'{graph.get("rejected_inputs")})\n')
         print('\n'.join(format_summary(doc['summary'])))
         print(f'\noutputs in {out}')
-    if args.bag:
-        _write_bag(args, out, flat)
+    if args.bag:   # the plant's record, as the graph's topics (the bag `ahbm run --bag` writes)
+        from ahbm_ros.io.timeseries import read_csv
+        write_run_bag(args, read_csv(out / 'timeseries.csv'), flat,
+                      'ahbm_ros node graph (occupant_plant record)')
     if doc.get('error'):
         print(f'ahbm: error: {doc["error"]}', file=sys.stderr)
         return 1
     return 0 if status == 0 else 1
-
-
-def _write_bag(args, out, flat):
-    """Write the plant's record as the graph's topics (the same bag `ahbm run --bag` writes)."""
-    from ahbm_ros.io.bags import write_bag
-    from ahbm_ros.io.timeseries import read_csv
-    storage = args.bag_storage or ('sqlite3' if args.bag.endswith('.db3') else 'mcap')
-    write_bag(args.bag, read_csv(out / 'timeseries.csv'), flat, storage=storage,
-              custom_data={'ahbm.source': 'ahbm_ros node graph (occupant_plant record)'})
-    if not args.quiet:
-        print(f'bag written to {args.bag} ({storage})', file=sys.stderr)

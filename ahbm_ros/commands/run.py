@@ -1,10 +1,10 @@
 """``ahbm run``: run one scenario and write its run folder."""
-import argparse
 from pathlib import Path
 import re
 import sys
 
-from ahbm_ros.commands import add_input_options, load_inputs, run_with_progress
+from ahbm_ros.commands import (add_input_options, add_output_options, load_inputs,
+                               run_with_progress, scenario_parser, write_run_bag)
 
 DESCRIPTION = """\
 Run one scenario of the occupant model and write its run folder:
@@ -36,19 +36,11 @@ exit status: 0 done, 1 the plant diverged (outputs up to that step are written),
 
 def register(subparsers):
     """Add the ``run`` parser."""
-    p = subparsers.add_parser('run', help='run one scenario and write its outputs',
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('scenario', metavar='SCENARIO',
-                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p = scenario_parser(subparsers, 'run',
+                        'run one scenario and write its outputs',
+                        DESCRIPTION, EPILOG)
     add_input_options(p)
-    p.add_argument('--bag', metavar='PATH',
-                   help='also write the run as a rosbag2 bag of the graph topics (MCAP; '
-                        'a .db3 suffix or --bag-storage sqlite3 for sqlite3)')
-    p.add_argument('--bag-storage', choices=('mcap', 'sqlite3'), default=None,
-                   help='storage of --bag (default mcap)')
-    p.add_argument('--out', metavar='DIR',
-                   help='run folder to write (replaced as a whole; default out/<scenario>)')
+    add_output_options(p)
     p.add_argument('--no-plots', action='store_true',
                    help='write only timeseries.csv and summary.json (no plots, no report)')
     p.add_argument('-q', '--quiet', action='store_true',
@@ -107,11 +99,7 @@ def main(args):
     summary = write_run(result, out, plots=not args.no_plots,
                         vehicle_source=args.vehicle_bag)
     if args.bag:
-        from ahbm_ros.io.bags import write_bag
-        storage = args.bag_storage or ('sqlite3' if args.bag.endswith('.db3') else 'mcap')
-        write_bag(args.bag, result.columns, flat, storage=storage)
-        if not args.quiet:
-            print(f'bag written to {args.bag} ({storage})', file=sys.stderr)
+        write_run_bag(args, result.columns, flat, 'ahbm_ros batch runner')
     if not args.quiet:
         desc = flat['description']
         print(f"{flat['name']}: {desc}" if desc else flat['name'])

@@ -1,10 +1,9 @@
 """``ahbm sweep``: run a scenario over a grid or list of key values, in parallel."""
-import argparse
 from pathlib import Path
 import sys
 import time
 
-from ahbm_ros.commands import add_study_options, check_workers
+from ahbm_ros.commands import add_study_options, check_workers, scenario_parser
 
 DESCRIPTION = """\
 Parameter study: run one scenario for every combination of the --grid values
@@ -46,11 +45,9 @@ written), 2 bad arguments or scenario (nothing is run)."""
 
 def register(subparsers):
     """Add the ``sweep`` parser."""
-    p = subparsers.add_parser('sweep', help='parameter study over scenario keys (grid or list)',
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('scenario', metavar='SCENARIO',
-                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p = scenario_parser(subparsers, 'sweep',
+                        'parameter study over scenario keys (grid or list)',
+                        DESCRIPTION, EPILOG)
     p.add_argument('--grid', dest='grids', action='append', default=[], metavar='KEY=V1,V2,...',
                    help='values of one key; the cases are every combination (repeatable)')
     p.add_argument('--case', dest='cases', action='append', default=[], metavar="'K=V,K2=V2'",

@@ -1,9 +1,8 @@
 """``ahbm tune``: fit controller gains to a target time history or corridor (Paper V)."""
-import argparse
 import math
 from pathlib import Path
 
-from ahbm_ros.commands import add_study_options, check_workers
+from ahbm_ros.commands import add_study_options, check_workers, scenario_parser
 
 DESCRIPTION = """\
 Fit Table A1 controller gains the way Paper V did: sample the gain space with a
@@ -50,11 +49,9 @@ exit status: 0 tuned, 2 bad arguments, target or scenario, or every sample faile
 def register(subparsers):
     """Add the ``tune`` parser."""
     from ahbm_ros.studies.tune import DEFAULT_ROUNDS, DEFAULT_SAMPLES
-    p = subparsers.add_parser('tune', help='fit controller gains to a target corridor',
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('scenario', metavar='SCENARIO',
-                   help='scenario name (config/scenarios/<name>.yaml) or YAML path')
+    p = scenario_parser(subparsers, 'tune',
+                        'fit controller gains to a target corridor',
+                        DESCRIPTION, EPILOG)
     p.add_argument('--target', required=True, metavar='CSV',
                    help='target time history or corridor (t_s, mean[, sd])')
     p.add_argument('--column', default='head_cg_dx_m', metavar='NAME',
