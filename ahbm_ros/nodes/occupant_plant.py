@@ -28,6 +28,7 @@ too far ahead) are rejected, counted and reported; the last good input is kept.
 On finish, fault, Ctrl-C or SIGTERM the record is written to ``out_dir`` (if set)
 as an ``ahbm run`` folder, atomically.
 """
+import collections
 import time
 
 import numpy as np
@@ -40,6 +41,8 @@ from ahbm_ros.nodes import common as C
 from ahbm_ros.nodes.messages import PlantOutputs
 
 
+#: Live tick lateness percentiles are over the last TICK_WINDOW ticks (60 s at 1 kHz).
+TICK_WINDOW = 60000
 #: (attribute, parameter, default, description, lo, hi, read-only); co_contraction's default
 #: is the scenario's.
 PARAMETERS = (
@@ -116,7 +119,7 @@ class OccupantPlant(C.ModelNode):
         self.vehicle_hold = False
         self.last_control_wall = self.wait_since = time.monotonic()
         self.t0_wall = None
-        self.tick_late_s = []
+        self.tick_late_s = collections.deque(maxlen=TICK_WINDOW)   # bounded: long live runs
         self.outputs = PlantOutputs(self, self.setup.columns, self.setup.occ.tree.parent,
                                     self.frame_id)
         self._subscribe()
@@ -358,7 +361,8 @@ class OccupantPlant(C.ModelNode):
 
     def graph_stats(self):
         """Return the run's timing and input-quality figures (summary.json 'graph')."""
-        late = np.array(self.tick_late_s[1:]) if len(self.tick_late_s) > 1 else np.zeros(1)
+        late = np.array(list(self.tick_late_s)[1:]) if len(self.tick_late_s) > 1 \
+            else np.zeros(1)
         loop_s = time.perf_counter() - self.loop_start if self.k else 0.0
         if self.finished.done():
             loop_s = self.wall_s - (self.loop_start - self.wall_start)
