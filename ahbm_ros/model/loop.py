@@ -86,6 +86,27 @@ def write_row(row, t, accel, pt, angles, rates, delayed, reference, u, st, diag,
 
 
 @njit(error_model='numpy')
+def advance_plant(occ, st, k, period, u, reference, co_contraction, accel, pt, angle_ref,
+                  landmarks, landmarks0, angles, rates, delayed, diag, first, contact_kind,
+                  grip_kind, row, record):
+    """
+    Advance the plant from t_k with control u (loop step 4), record row k, observe t_k+1.
+
+    ``angles``/``rates``/``landmarks`` hold step k's observation on entry and step
+    k+1's on return (not updated after a fault).  Returns the :func:`check_state` code.
+    The batch loop and the plant node both step through here.
+    """
+    plant_step(occ, st, u, co_contraction, accel, pt, period, diag, first)
+    if record:
+        write_row(row, k * period, accel, pt, angles, rates, delayed, reference, u, st, first,
+                  contact_kind, grip_kind, landmarks, landmarks0)
+    fault = check_state(occ, st, STOP_MARGIN_RAD)
+    if fault == 0:
+        observe(occ, st, angle_ref, landmarks, angles, rates)
+    return fault
+
+
+@njit(error_model='numpy')
 def run_steps(occ, st, k0, n, period, accel, pt, co_contraction, history, steps, pid_state,
               anticipation, anticipatory, kp, ki, kd, t_f, angle_ref, landmarks0, contact_kind,
               grip_kind, out, record, fault):
@@ -104,16 +125,15 @@ def run_steps(occ, st, k0, n, period, accel, pt, co_contraction, history, steps,
     u = np.empty(N_C)
     diag = np.zeros(4 + contact_kind.size + grip_kind.size + N_G)
     first = np.zeros_like(diag)
+    observe(occ, st, angle_ref, landmarks, angles, rates)
     for k in range(n):
-        observe(occ, st, angle_ref, landmarks, angles, rates)
         neural_delay_step(history, k0 + k, angles, steps, delayed)
         control_step(pid_state, delayed, anticipation, anticipatory, -accel[k], period, kp, ki,
                      kd, t_f, reference, error, u)
-        plant_step(occ, st, u, co_contraction, accel[k], pt[k], period, diag, first)
-        if record:
-            write_row(out[k], k * period, accel[k], pt[k], angles, rates, delayed, reference, u,
-                      st, first, contact_kind, grip_kind, landmarks, landmarks0)
-        fault[0] = check_state(occ, st, STOP_MARGIN_RAD)
+        fault[0] = advance_plant(occ, st, k, period, u, reference, co_contraction, accel[k],
+                                 pt[k], angle_ref, landmarks, landmarks0, angles, rates,
+                                 delayed, diag, first, contact_kind, grip_kind,
+                                 out[k if record else 0], record)
         if fault[0]:
             return k
     return n
@@ -124,20 +144,15 @@ def graph_plant_step(occ, st, k, k0, period, u, reference, co_contraction, accel
                      steps, angle_ref, landmarks, landmarks0, angles, rates, delayed, diag,
                      first, contact_kind, grip_kind, row):
     """
-    Run the plant node's step k: the body of :func:`run_steps` around a received control.
+    Run the plant node's step k around a received control, as :func:`run_steps` does.
 
-    ``angles``/``rates``/``landmarks`` hold step k's observation on entry (the plant
-    published them) and step k+1's on return; ``row`` gets row k.  One call per step,
-    so the plant's model is unboxed once.  Returns the :func:`check_state` fault code.
+    The neural delay here is the record's copy of joint_sensor's (same kernel, same
+    history).  One call per step, so the plant's model is unboxed once.
     """
-    neural_delay_step(history, k0 + k, angles, steps, delayed)   # the record's copy
-    plant_step(occ, st, u, co_contraction, accel, pt, period, diag, first)
-    write_row(row, k * period, accel, pt, angles, rates, delayed, reference, u, st, first,
-              contact_kind, grip_kind, landmarks, landmarks0)
-    fault = check_state(occ, st, STOP_MARGIN_RAD)
-    if fault == 0:
-        observe(occ, st, angle_ref, landmarks, angles, rates)
-    return fault
+    neural_delay_step(history, k0 + k, angles, steps, delayed)
+    return advance_plant(occ, st, k, period, u, reference, co_contraction, accel, pt,
+                         angle_ref, landmarks, landmarks0, angles, rates, delayed, diag, first,
+                         contact_kind, grip_kind, row, True)
 
 
 @dataclasses.dataclass

@@ -63,9 +63,9 @@ def config_dir():
         return repo
     # Installed: <prefix>/lib/pythonX.Y/site-packages/ahbm_ros/model/params.py, with the
     # data in <prefix>/share/ahbm_ros (pip venv and colcon install alike).
-    prefix = here.parents[5] / 'share' / 'ahbm_ros' / 'config' if len(here.parents) > 5 \
-        else Path(sys.prefix) / 'share' / 'ahbm_ros' / 'config'
-    for candidate in (prefix, Path(sys.prefix) / 'share' / 'ahbm_ros' / 'config'):
+    prefixes = ([here.parents[5]] if len(here.parents) > 5 else []) + [Path(sys.prefix)]
+    installed = [p / 'share' / 'ahbm_ros' / 'config' for p in prefixes]
+    for candidate in installed:
         if (candidate / CONTROL_FILE).is_file():
             return candidate
     try:
@@ -76,7 +76,7 @@ def config_dir():
     except (ImportError, LookupError, ValueError):
         pass
     raise ConfigError(f'config directory: {CONTROL_FILE} not found in AHBM_CONFIG_DIR, '
-                      f'{repo}, {prefix} or the ament index')
+                      f'{repo}, {", ".join(map(str, installed))} or the ament index')
 
 
 def _fail(path, field, reason, value=_MISSING):

@@ -144,9 +144,7 @@ def parse_set(text):
         return key, float(raw)
     try:
         value = checks.load_yaml(raw, f'--set {key}') if raw.strip() else None
-    except ConfigError as exc:
-        if 'duplicate key' in str(exc) or 'nested too deeply' in str(exc):
-            raise
+    except checks.NotYaml:
         value = raw                  # not YAML: the text itself (a string value)
     if isinstance(value, (datetime.date, bytes, set, tuple)):
         value = raw.strip()          # YAML dates, !!binary...: keep the text

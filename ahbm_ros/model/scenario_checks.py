@@ -30,6 +30,10 @@ from ahbm_ros.model import params as P
 _MERGE_TAG = 'tag:yaml.org,2002:merge'
 
 
+class NotYaml(ConfigError):
+    """The text is not YAML at all (syntax, binary content, an unreadable value)."""
+
+
 class _DuplicateKey(Exception):
     """A mapping of a YAML document repeats a key."""
 
@@ -83,7 +87,7 @@ class StrictLoader(yaml.SafeLoader):
 def load_yaml(text, source):
     """Parse YAML ``text`` strictly; raise ConfigError naming ``source`` on any problem."""
     if '\x00' in text:
-        raise ConfigError(f'{source}: a binary file (NUL bytes), not YAML text')
+        raise NotYaml(f'{source}: a binary file (NUL bytes), not YAML text')
     try:
         return yaml.load(text, Loader=StrictLoader)   # noqa: S506 - a SafeLoader subclass
     except _DuplicateKey as exc:
@@ -92,11 +96,11 @@ def load_yaml(text, source):
         raise ConfigError(f'{source}: {exc.path}: duplicate key ({where})') from None
     except yaml.YAMLError as exc:
         detail = ' '.join(str(exc).split())
-        raise ConfigError(f'{source}: YAML syntax error: {detail}') from exc
+        raise NotYaml(f'{source}: YAML syntax error: {detail}') from exc
     except RecursionError:
         raise ConfigError(f'{source}: YAML nested too deeply') from None
     except (ValueError, TypeError, OverflowError) as exc:   # e.g. !!timestamp 2001-13-45
-        raise ConfigError(f'{source}: bad YAML value: {exc}') from exc
+        raise NotYaml(f'{source}: bad YAML value: {exc}') from exc
 
 
 def read_yaml(path, what='file'):

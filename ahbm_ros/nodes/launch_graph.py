@@ -165,8 +165,7 @@ def write_params(path, flat, mode, out_dir=None, vehicle_npz=None, plant_params=
     """
     path = Path(path)
     scenario = path.with_name(f'{flat["name"]}.yaml')
-    doc = {k: v for k, v in flat.items()}
-    scenario.write_text(yaml.safe_dump(doc, sort_keys=False), encoding='utf-8')
+    scenario.write_text(yaml.safe_dump(dict(flat), sort_keys=False), encoding='utf-8')
     common = {'scenario': str(scenario), 'mode': mode}
     params = {'/**': {'ros__parameters': common}}
     plant = dict(plant_params or {})
